@@ -1,0 +1,39 @@
+# One command each: set up, run, test, lint, benchmark. `make help` lists them.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PACKAGES := anat_description anat_trajectory anat_hw_bridge anat_control
+OUT ?= out
+
+.PHONY: help setup run test lint bench urdf clean
+
+help:  ## list the targets
+	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-7s %s\n", $$1, $$2}'
+
+setup: $(VENV)/.installed  ## create .venv and install the pinned requirements and the packages
+
+$(VENV)/.installed: requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+		--config-settings editable_mode=compat $(foreach p,$(PACKAGES),-e ./$(p))
+	touch $@
+
+run: setup  ## the simulated rectangle experiment (offline closed loop, 2 laps)
+	$(VENV)/bin/anat_offline_sim --laps 2 --json $(OUT)/metrics.json
+
+test: setup  ## the whole test suite
+	$(PY) -m pytest
+
+lint: setup  ## ruff and mypy
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
+
+bench: setup  ## per-tick cost of the control-loop cores, against the 1 kHz budget
+	$(VENV)/bin/anat_benchmark
+
+urdf: setup  ## regenerate the shipped URDF from anat_description/parameters.py
+	$(VENV)/bin/anat_urdf
+
+clean:  ## remove the venv, colcon folders and run outputs
+	rm -rf $(VENV) build install log $(OUT)

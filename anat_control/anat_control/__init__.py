@@ -1,0 +1,1 @@
+"""ANAT control: pseudo-inverse IK, the hierarchical torque law, and the closed loop."""

@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>anat_control</name>
+  <version>0.1.0</version>
+  <description>Pseudo-inverse IK and the hierarchical torque controller of the ANAT.</description>
+  <maintainer email="dev@anat.invalid">ANAT developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>anat_description</exec_depend>
+  <exec_depend>anat_trajectory</exec_depend>
+  <exec_depend>anat_hw_bridge</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

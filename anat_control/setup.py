@@ -1,0 +1,28 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'anat_control'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='ANAT developers',
+    maintainer_email='dev@anat.invalid',
+    description='Pseudo-inverse IK and the hierarchical torque controller of the ANAT.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'anat_offline_sim = anat_control.simulation:main',
+            'anat_benchmark = anat_control.benchmark:main',
+        ],
+    },
+)

@@ -1,0 +1,25 @@
+"""The one exception family of the ANAT workspace.
+
+Every error raised on purpose by an ANAT package derives from :class:`AnatError`, so a
+caller can catch the project's faults without hiding programming errors.
+"""
+
+
+class AnatError(Exception):
+    """Base class of every error the ANAT packages raise on purpose."""
+
+
+class ConfigError(AnatError, ValueError):
+    """A configuration value breaks its rule; the message names field, value and rule."""
+
+
+class InvalidInput(AnatError, ValueError):
+    """A run-time input (state, reference, command) is malformed or not finite."""
+
+
+class UnreachableTarget(AnatError):
+    """A workspace target lies outside what the robot can reach."""
+
+
+class ProtocolError(AnatError):
+    """A frame on the microcontroller link is malformed or fails its check."""

@@ -1,0 +1,168 @@
+"""Eq. (3) CLIK: exact tracking, consistent derivatives, bounded near singularities."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from anat_control.ik import ClikIntegrator, IkConfig, JointReference
+from anat_description.errors import ConfigError, UnreachableTarget
+from anat_trajectory.rectangle import Rectangle, RectangleConfig
+
+from conftest import random_q
+
+DT = 1e-3  # [s] the control period
+
+
+def run_rectangle(ik: ClikIntegrator, rect: Rectangle, dt: float = DT) -> list[JointReference]:
+    """Integrate the reference over the whole rectangle, one entry per tick."""
+    t0 = rect.config.t_start
+    s = rect.sample(t0)
+    refs = [ik.start(s.x, s.x_dot, s.x_ddot)]
+    for k in range(1, int(round(rect.duration / dt)) + 1):
+        s = rect.sample(t0 + k * dt)
+        refs.append(ik.step(refs[-1], s.x, s.x_dot, s.x_ddot, dt))
+    return refs
+
+
+@pytest.fixture(scope='module')
+def default_run(anat):
+    """The reference along the default rectangle."""
+    rect = Rectangle(RectangleConfig())
+    return rect, run_rectangle(ClikIntegrator(anat), rect)
+
+
+def test_plain_inverse_is_eq3(anat, rng):
+    """With W = I and no damping the generalized inverse is J^T (J J^T)^-1."""
+    ik = ClikIntegrator(anat, IkConfig(sigma_threshold=1e-9))
+    for _ in range(20):
+        q = random_q(anat, rng)
+        _, J, _ = ik.kinematics(q, np.zeros(anat.nq))
+        inv = ik.inverse(J)
+        np.testing.assert_allclose(inv.pinv, J.T @ np.linalg.inv(J @ J.T), atol=1e-10)
+        np.testing.assert_allclose(J @ inv.null, 0.0, atol=1e-12)
+
+
+def test_weighted_inverse_moves_heavy_joints_less(anat, rng):
+    """A joint with a larger weight takes a smaller share of the same task velocity."""
+    q = random_q(anat, rng)
+    x_dot = np.array([0.0, 0.1, 0.0])
+    plain = ClikIntegrator(anat)
+    heavy = ClikIntegrator(anat, IkConfig(joint_weights=(1.0, 100.0, 1.0, 1.0, 1.0)))
+    _, J, _ = plain.kinematics(q, np.zeros(5))
+    v_plain, v_heavy = plain.inverse(J).pinv @ x_dot, heavy.inverse(J).pinv @ x_dot
+    np.testing.assert_allclose(J @ v_heavy, x_dot, atol=1e-12)
+    assert abs(v_heavy[1]) < 0.2 * abs(v_plain[1])
+
+
+def test_jacobian_and_drift_match_finite_differences(anat, rng):
+    """J and J_dot v agree with finite differences taken through pin.integrate."""
+    ik = ClikIntegrator(anat)
+    h = 1e-6
+    for _ in range(10):
+        q, v = random_q(anat, rng), rng.normal(size=5)
+        p, J, drift = ik.kinematics(q, v)
+        p_next, J_next, _ = ik.kinematics(pin.integrate(anat.model, q, v * h), v)
+        np.testing.assert_allclose((p_next - p) / h, J @ v, atol=1e-5)
+        np.testing.assert_allclose((J_next @ v - J @ v) / h, drift, atol=1e-4)
+
+
+def test_start_is_on_the_trajectory(anat):
+    """q_d(0) puts the tool on the trajectory's first point, within the joint limits."""
+    rect = Rectangle(RectangleConfig(start_corner=2))
+    s = rect.sample(0.0)
+    ik = ClikIntegrator(anat)
+    ref = ik.start(s.x, s.x_dot, s.x_ddot)
+    np.testing.assert_allclose(anat.tool_position(anat.model.createData(), ref.q), s.x,
+                               atol=1e-10)
+    np.testing.assert_allclose(ref.v, 0.0, atol=1e-12)
+    assert np.all(ref.q >= anat.model.lowerPositionLimit)
+    assert np.all(ref.q <= anat.model.upperPositionLimit)
+
+
+def test_task_error_along_default_rectangle(default_run):
+    """f(q_d) follows the rectangle to better than 1e-4 m at every tick."""
+    _, refs = default_run
+    worst = max(r.task_error for r in refs)
+    assert worst < 1e-4
+    assert not any(r.limited or r.damped for r in refs)
+
+
+def test_default_rectangle_moves_all_five_joints(default_run):
+    """Every active joint, the prismatic one included, moves along the default rectangle."""
+    _, refs = default_run
+    q = np.array([r.q for r in refs])
+    travel = q.max(axis=0) - q.min(axis=0)
+    assert np.all(travel > 0.02), travel
+
+
+def test_derivatives_consistent_with_finite_differences(default_run):
+    """q_dot_d and q_ddot_d equal central differences of q_d and q_dot_d."""
+    _, refs = default_run
+    q, v, a = (np.array([getattr(r, f) for r in refs]) for f in ('q', 'v', 'a'))
+    fd_v = (q[2:] - q[:-2]) / (2 * DT)
+    fd_a = (v[2:] - v[:-2]) / (2 * DT)
+    v_scale, a_scale = np.max(np.abs(v)), np.max(np.abs(a))
+    assert np.max(np.abs(fd_v - v[1:-1])) < 1e-3 * v_scale
+    assert np.max(np.abs(fd_a - a[1:-1])) < 2e-2 * a_scale
+
+
+def test_bounded_through_the_stretched_singularity(anat):
+    """A target driven out past full reach yields finite joint velocities within limits."""
+    ik = ClikIntegrator(anat)
+    ws = anat.workspace(outer_margin=0.0)
+    x0 = np.array([ws.axis_xy[0] + 0.35, 0.0, 0.2])
+    speed = 0.1  # [m/s] radial
+    ref = ik.start(x0, np.zeros(3), np.zeros(3))
+    sigmas, speeds = [], []
+    for k in range(1, 3001):
+        t = k * DT
+        x = x0 + np.array([speed * t, 0.0, 0.0])
+        ref = ik.step(ref, x, np.array([speed, 0.0, 0.0]), np.zeros(3), DT)
+        assert np.all(np.isfinite(ref.q)) and np.all(np.isfinite(ref.a))
+        sigmas.append(ref.sigma_min)
+        speeds.append(np.abs(ref.v))
+    assert min(sigmas) < ik.config.sigma_threshold  # it did reach the singular region
+    assert np.all(np.array(speeds) <= anat.model.velocityLimit + 1e-12)
+
+
+def null_space_peaks(anat, ik_config: IkConfig, laps: int = 10) -> tuple[list[float], list]:
+    """Peak |N q_dot_d| per lap of the default rectangle, and the references."""
+    cfg = RectangleConfig(laps=laps, lap_duration=4.0)
+    ik = ClikIntegrator(anat, ik_config)
+    dt = 2e-3
+    refs = run_rectangle(ik, Rectangle(cfg), dt=dt)
+    per_lap = int(round(cfg.lap_duration / dt))
+    peaks = [max(float(np.linalg.norm(ik.inverse(ik.kinematics(r.q, r.v)[1]).null @ r.v))
+                 for r in refs[lap * per_lap:(lap + 1) * per_lap]) for lap in range(laps)]
+    return peaks, refs[::per_lap]
+
+
+def test_null_space_velocity_does_not_grow_over_ten_laps(anat):
+    """|N q_dot_d| settles to a periodic value over 10 laps and q_d repeats lap to lap."""
+    peaks, lap_starts = null_space_peaks(anat, IkConfig())
+    assert peaks[-1] <= 1.1 * peaks[1], peaks
+    assert max(peaks[-3:]) <= 1.01 * min(peaks[-3:]), peaks
+    np.testing.assert_allclose(lap_starts[-1].q, lap_starts[-2].q, atol=1e-4)
+
+
+def test_without_null_damping_the_self_motion_grows(anat):
+    """The measure above does catch growth: with no null-space damping it builds up."""
+    peaks, _ = null_space_peaks(anat, IkConfig(null_damping=0.0, null_posture=0.0), laps=4)
+    assert peaks[-1] > 5.0 * peaks[0], peaks
+
+
+def test_unreachable_start_refused(anat):
+    """A start point out of reach raises UnreachableTarget with the point and residual."""
+    ik = ClikIntegrator(anat)
+    with pytest.raises(UnreachableTarget, match=r'no configuration .* reaches'):
+        ik.start(np.array([1.5, 0.0, 0.2]), np.zeros(3), np.zeros(3))
+
+
+def test_bad_config_refused(anat):
+    """Wrong weights or non-positive gains are refused with the field's name."""
+    with pytest.raises(ConfigError, match=r'kp = -1.0 must be > 0'):
+        IkConfig(kp=-1.0)
+    with pytest.raises(ConfigError, match=r'joint_weights has 2 values, expected 5'):
+        ClikIntegrator(anat, IkConfig(joint_weights=(1.0, 2.0)))
