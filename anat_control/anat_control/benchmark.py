@@ -11,13 +11,12 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from anat_description.model import load_model
-from anat_hw_bridge.plant import Plant, PlantState
-from anat_trajectory.rectangle import Rectangle, RectangleConfig
-
 from anat_control.hierarchical import HierarchicalConfig
 from anat_control.ik import ClikIntegrator
 from anat_control.laws import TorqueOutput, make_law
+from anat_description.model import load_model
+from anat_hw_bridge.plant import Plant, PlantState
+from anat_trajectory.rectangle import Rectangle, RectangleConfig
 
 
 def time_calls(fn: Callable[[int], object], count: int) -> np.ndarray:
