@@ -12,6 +12,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=False,
@@ -21,6 +22,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'anat_ik = anat_control.ik_node:main',
+            'anat_controller = anat_control.controller_node:main',
+            'anat_experiment = anat_control.experiment_cli:main',
             'anat_offline_sim = anat_control.simulation:main',
             'anat_benchmark = anat_control.benchmark:main',
         ],

@@ -21,7 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-
+            'anat_mock_plant = anat_hw_bridge.mock_plant_node:main',
         ],
     },
 )

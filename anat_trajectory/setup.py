@@ -21,7 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-
+            'anat_rectangle_trajectory = anat_trajectory.trajectory_node:main',
         ],
     },
 )

@@ -14,12 +14,15 @@ CORES = [
     'anat_description/anat_description/parameters.py',
     'anat_description/anat_description/model.py',
     'anat_description/anat_description/urdf_builder.py',
+    'anat_description/anat_description/loop_monitor.py',
+    'anat_description/anat_description/param_files.py',
     'anat_trajectory/anat_trajectory/rectangle.py',
     'anat_control/anat_control/ik.py',
     'anat_control/anat_control/hierarchical.py',
     'anat_control/anat_control/laws.py',
     'anat_control/anat_control/metrics.py',
     'anat_control/anat_control/benchmark.py',
+    'anat_control/anat_control/reference_buffer.py',
     'anat_control/anat_control/simulation.py',
     'anat_hw_bridge/anat_hw_bridge/plant.py',
 ]
@@ -44,8 +47,13 @@ def test_core_imports_no_ros(core):
     assert not ros, f'{core} imports {sorted(ros)}'
 
 
+def is_ros_adapter(path: Path) -> bool:
+    """Nodes, command-line front ends and the node toolbox may import rclpy."""
+    return path.name.endswith(('_node.py', '_cli.py')) or path.name == 'node_utils.py'
+
+
 def test_every_non_node_module_is_listed():
-    """Every package module that is not a node is in CORES, so none escapes the check."""
+    """Every package module that is not a ROS adapter is in CORES: none escapes the check."""
     found = {str(p.relative_to(ROOT)) for p in ROOT.glob('anat_*/anat_*/*.py')
-             if p.name != '__init__.py' and not p.name.endswith('_node.py')}
+             if p.name != '__init__.py' and not is_ros_adapter(p)}
     assert found == set(CORES)

@@ -31,36 +31,50 @@ class Metrics:
 
 
 class ErrorAccumulator:
-    """Accumulate joint errors q_d - q and workspace errors |x_d - x| tick by tick."""
+    """Accumulate joint errors q_d - q and workspace errors |x_d - x|, sample by sample.
+
+    The two streams may have different samples (the workspace error is taken at the
+    time of each tool position measurement); each has its own count.
+    """
 
     def __init__(self, joints: list[str] | tuple[str, ...]) -> None:
         """Start empty for the named joints."""
         self.joints = list(joints)
         n = len(self.joints)
-        self.count = 0
+        self.joint_count = 0
         self.max_joint = np.zeros(n)
         self.sum_sq_joint = np.zeros(n)
+        self.workspace_count = 0
         self.max_workspace = 0.0
         self.sum_sq_workspace = 0.0
 
     def add(self, joint_error: np.ndarray, workspace_error: float) -> None:
-        """Add one tick: ``joint_error`` [m, rad] per joint, ``workspace_error`` [m]."""
-        self.count += 1
+        """Add one tick with both errors: ``joint_error`` [m, rad], ``workspace_error`` [m]."""
+        self.add_joint(joint_error)
+        self.add_workspace(workspace_error)
+
+    def add_joint(self, joint_error: np.ndarray) -> None:
+        """Add one joint error sample q_d - q [m, rad], joint 1 first."""
+        self.joint_count += 1
         self.max_joint = np.maximum(self.max_joint, np.abs(joint_error))
         self.sum_sq_joint += joint_error * joint_error
+
+    def add_workspace(self, workspace_error: float) -> None:
+        """Add one workspace error sample |x_d - x| [m]."""
+        self.workspace_count += 1
         self.max_workspace = max(self.max_workspace, float(workspace_error))
         self.sum_sq_workspace += float(workspace_error) ** 2
 
     def metrics(self, *, laps: int, mode: str, controller: str, control_rate_hz: float,
                 duration_s: float) -> Metrics:
         """Return the :class:`Metrics` of what was added."""
-        count = max(self.count, 1)
+        joints, workspace = max(self.joint_count, 1), max(self.workspace_count, 1)
         return Metrics(
             joints=self.joints,
             max_abs_joint_error_rad=[float(e) for e in self.max_joint],
-            rms_joint_error_rad=[float(e) for e in np.sqrt(self.sum_sq_joint / count)],
+            rms_joint_error_rad=[float(e) for e in np.sqrt(self.sum_sq_joint / joints)],
             max_workspace_error_m=self.max_workspace,
-            rms_workspace_error_m=float(np.sqrt(self.sum_sq_workspace / count)),
+            rms_workspace_error_m=float(np.sqrt(self.sum_sq_workspace / workspace)),
             laps=laps, mode=mode, controller=controller,
             control_rate_hz=control_rate_hz, duration_s=duration_s,
         )

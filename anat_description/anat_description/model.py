@@ -192,3 +192,17 @@ def load_model(
         tool_frame_id=int(model.getFrameId(TOOL_FRAME)),
         urdf_path=path,
     )
+
+
+def load_model_from_parameters(urdf_path: str, locked_joints: list[str] | tuple[str, ...],
+                               locked_positions: list[float] | tuple[float, ...]
+                               ) -> AnatModel:
+    """:func:`load_model` from node parameters: '' means the shipped URDF.
+
+    ``locked_joints`` and ``locked_positions`` [rad or m] are parallel lists.
+    """
+    if len(locked_joints) != len(locked_positions):
+        raise ConfigError(f'locked_joints has {len(locked_joints)} names but '
+                          f'locked_positions has {len(locked_positions)} values')
+    locks = {str(n): float(p) for n, p in zip(locked_joints, locked_positions, strict=True)}
+    return load_model(urdf_path or None, locks)

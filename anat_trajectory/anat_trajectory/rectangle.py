@@ -10,8 +10,9 @@ last lap the reference holds still at the start corner.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -165,3 +166,24 @@ class Rectangle:
 
 def _xyz(p: Sequence[float]) -> str:
     return '(' + ', '.join(f'{float(c):.4f}' for c in p) + ') m'
+
+
+#: The RectangleConfig fields a node takes as parameters (all but t_start).
+RECTANGLE_FIELDS = ('center', 'u', 'v', 'width', 'height', 'lap_duration', 'laps',
+                    'start_corner')
+
+
+def rectangle_config(values: Mapping[str, Any], t_start: float = 0.0) -> RectangleConfig:
+    """Build a validated RectangleConfig from parameter values (missing ones: defaults)."""
+    default = RectangleConfig()
+    kwargs: dict[str, Any] = {}
+    for name in RECTANGLE_FIELDS:
+        value = values.get(name, getattr(default, name))
+        if name in ('center', 'u', 'v'):
+            value = tuple(float(c) for c in value)
+        elif name in ('laps', 'start_corner'):
+            value = int(value)
+        else:
+            value = float(value)
+        kwargs[name] = value
+    return RectangleConfig(t_start=float(t_start), **kwargs)

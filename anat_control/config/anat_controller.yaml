@@ -1,0 +1,27 @@
+# The hierarchical controller (anat_controller); gains are the paper's.
+# Defaults of every parameter; `ros2 run ... --ros-args --params-file` this file
+# (or a copy) to change them. Values marked read-only take effect at start-up.
+/**/anat_controller:
+  ros__parameters:
+    # robot model; '' = the URDF shipped in anat_description (read-only)
+    urdf_path: ""
+    # joints held fixed (read-only)
+    locked_joints: ["joint6", "joint7"]
+    # their values [rad or m] (read-only)
+    locked_positions: [0.0, 0.0]
+    # torque law, one of ['hierarchical'] (read-only)
+    controller: "hierarchical"
+    # Kp_i of eq. (19) [1/s^2], joint 1 first; each > 0
+    kp: [80.0, 35.0, 25.0, 25.0, 20.0]
+    # Kd_i of eq. (19) [1/s], joint 1 first; each > 0
+    kd: [80.0, 1.85, 2.0, 12.0, 12.0]
+    # control rate [Hz] (realtime mode) (read-only)
+    rate: 1000.0
+    # 'realtime' (timer) or 'lockstep' (answers each state) (read-only)
+    mode: "realtime"
+    # age beyond the newest reference point after which the controller holds [s]
+    reference_timeout: 0.05
+    # age of joint_states after which no command is sent [s] (realtime)
+    state_timeout: 0.05
+    # frame of tool_position (read-only)
+    frame_id: "base_link"

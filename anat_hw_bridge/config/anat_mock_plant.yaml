@@ -1,0 +1,35 @@
+# The simulated ANAT (anat_mock_plant).
+# Defaults of every parameter; `ros2 run ... --ros-args --params-file` this file
+# (or a copy) to change them. Values marked read-only take effect at start-up.
+/**/anat_mock_plant:
+  ros__parameters:
+    # robot model; '' = the URDF shipped in anat_description (read-only)
+    urdf_path: ""
+    # joints held fixed (read-only)
+    locked_joints: ["joint6", "joint7"]
+    # their values [rad or m] (read-only)
+    locked_positions: [0.0, 0.0]
+    # simulation and joint_states rate [Hz] (read-only)
+    rate: 1000.0
+    # 'realtime' (wall clock) or 'lockstep' (publishes /clock) (read-only)
+    mode: "realtime"
+    # start configuration per active joint [m, rad]; [0.0] = mid-range (read-only)
+    initial_positions: [0.0]
+    # plant masses/inertias vs the model (read-only)
+    mass_scale: 1.0
+    # plant friction vs the model (read-only)
+    friction_scale: 1.0
+    # longest RK4 sub-step [s] (read-only)
+    max_step: 0.0005
+    # per active joint [m or rad per count]; [0.0] = ideal (read-only)
+    encoder_resolution: [0.0]
+    # position noise std [m or rad] (read-only)
+    position_noise: 0.0
+    # velocity noise std [m/s or rad/s] (read-only)
+    velocity_noise: 0.0
+    # seed of the measurement noise (read-only)
+    seed: 0
+    # realtime: brake when the newest command is older [s] (read-only)
+    command_timeout: 0.1
+    # lockstep: report a wait for a command longer than this [s, wall] (read-only)
+    lockstep_timeout: 2.0
