@@ -166,3 +166,29 @@ def test_bad_config_refused(anat):
         IkConfig(kp=-1.0)
     with pytest.raises(ConfigError, match=r'joint_weights has 2 values, expected 5'):
         ClikIntegrator(anat, IkConfig(joint_weights=(1.0, 2.0)))
+
+
+def test_advance_sub_steps_against_interpolated_samples(anat):
+    """Over 4 ms gaps, 1 ms sub-steps on interpolated samples keep q_ddot_d near the direct step.
+
+    Holding the gap's end sample over its sub-steps instead shifts the task error in time
+    and pollutes q_ddot_d (it made the closed loop 7x worse at 250 Hz).
+    """
+    rect = Rectangle(RectangleConfig(lap_duration=4.0))
+    gap = 4e-3
+    direct, sub, held = (ClikIntegrator(anat) for _ in range(3))
+    s = rect.sample(0.0)
+    refs = [ik.start(s.x, s.x_dot, s.x_ddot) for ik in (direct, sub, held)]
+    previous = (s.x, s.x_dot, s.x_ddot)
+    sub_gap, held_gap = 0.0, 0.0
+    for k in range(1, 1000):
+        s = rect.sample(k * gap)
+        sample = (s.x, s.x_dot, s.x_ddot)
+        refs[0] = direct.step(refs[0], *sample, gap)
+        refs[1] = sub.advance(refs[1], previous, sample, gap, max_step=1e-3)
+        for _ in range(4):
+            refs[2] = held.step(refs[2], *sample, gap / 4)
+        previous = sample
+        sub_gap = max(sub_gap, float(np.max(np.abs(refs[1].a - refs[0].a))))
+        held_gap = max(held_gap, float(np.max(np.abs(refs[2].a - refs[0].a))))
+    assert held_gap > 3 * sub_gap, (sub_gap, held_gap)

@@ -279,7 +279,7 @@ class ControllerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``anat_controller``."""
-    return run_node(ControllerNode, args)
+    return run_node('anat_controller', ControllerNode, args)
 
 
 if __name__ == '__main__':

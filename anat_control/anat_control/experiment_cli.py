@@ -76,7 +76,7 @@ def plan_run(args: argparse.Namespace) -> Plan:
     if args.mode not in MODES:
         raise ConfigError(f'--mode {args.mode!r} must be one of {list(MODES)}')
     files = read_parameter_file(args.params) if args.params is not None else {}
-    ns = args.namespace
+    ns = '/' + args.namespace.strip('/') if args.namespace.strip('/') else ''
     traj = node_parameters(files, 'anat_rectangle_trajectory', ns)
     laps = int(args.laps if args.laps is not None else traj.get('laps', 1))
     rate = float(args.rate if args.rate is not None else
@@ -107,8 +107,10 @@ def plan_run(args: argparse.Namespace) -> Plan:
         '/**/anat_controller': {'ros__parameters': {'mode': args.mode, 'rate': rate,
                                                     'use_sim_time': sim_time}},
         '/**/anat_ik': {'ros__parameters': {'use_sim_time': sim_time}},
+        # The IK and this command's recorder: the motion waits for both to listen.
         '/**/anat_rectangle_trajectory': {'ros__parameters': {
-            'laps': laps, 'rate': rate, 'use_sim_time': sim_time}},
+            'laps': laps, 'rate': rate, 'use_sim_time': sim_time,
+            'wait_for_subscribers': 2}},
     }
     controller = str(node_parameters(files, 'anat_controller', ns).get('controller',
                                                                       'hierarchical'))
@@ -128,27 +130,36 @@ class Recorder(Node):
         self.desired_x: dict[int, np.ndarray] = {}
         self.t_begin: int | None = None
         self.t_end: int | None = None
-        self.create_subscription(JointState, 'anat_controller/tracking_error', self._on_error,
-                                 _deep(RECORD_QOS))
-        self.create_subscription(PointStamped, 'tool_position', self._on_tool,
-                                 _deep(RECORD_QOS))
+        self.newest_error = -1  # [ns] newest stamp seen, so finished() is O(1)
+        self.newest_tool = -1
+        self.error_sub = self.create_subscription(
+            JointState, 'anat_controller/tracking_error', self._on_error, _deep(RECORD_QOS))
+        self.tool_sub = self.create_subscription(PointStamped, 'tool_position', self._on_tool,
+                                                 _deep(RECORD_QOS))
         self.create_subscription(MultiDOFJointTrajectory, 'workspace_reference',
                                  self._on_reference, _deep(REFERENCE_QOS))
         self.create_subscription(PathMsg, 'workspace_path', self._on_path, LATCHED_QOS)
 
     def _on_error(self, msg: JointState) -> None:
-        self.errors[stamp_to_ns(msg.header.stamp)] = np.asarray(msg.position, dtype=float)
+        t = stamp_to_ns(msg.header.stamp)
+        self.errors[t] = np.asarray(msg.position, dtype=float)
+        self.newest_error = max(self.newest_error, t)
 
     def _on_tool(self, msg: PointStamped) -> None:
         p = msg.point
-        self.tool[stamp_to_ns(msg.header.stamp)] = np.array([p.x, p.y, p.z])
+        t = stamp_to_ns(msg.header.stamp)
+        self.tool[t] = np.array([p.x, p.y, p.z])
+        self.newest_tool = max(self.newest_tool, t)
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
         base = stamp_to_ns(msg.header.stamp)
         for point in msg.points:
             t = base + duration_to_ns(point.time_from_start)
             if t not in self.desired_x:
-                bisect.insort(self.desired_t, t)
+                if self.desired_t and t < self.desired_t[-1]:
+                    bisect.insort(self.desired_t, t)
+                else:
+                    self.desired_t.append(t)
             p = point.transforms[0].translation
             self.desired_x[t] = np.array([p.x, p.y, p.z])
 
@@ -159,9 +170,8 @@ class Recorder(Node):
 
     def finished(self) -> bool:
         """True once the controller has reported a tick at or after the end of the run."""
-        return (self.t_end is not None and bool(self.errors)
-                and max(self.errors) >= self.t_end and bool(self.tool)
-                and max(self.tool) >= self.t_end)
+        return (self.t_end is not None and self.newest_error >= self.t_end
+                and self.newest_tool >= self.t_end)
 
     def desired_at(self, t_ns: int) -> np.ndarray | None:
         """x_d at ``t_ns`` [m], interpolated between the published points."""
@@ -264,6 +274,9 @@ def run(args: argparse.Namespace) -> int:
            'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
     ros_args = ['-r', f'__ns:={plan.namespace or "/"}']
+    if plan.namespace and plan.mode == 'lockstep':
+        # Each simulated robot keeps its own clock, so several lockstep runs share a domain.
+        ros_args += ['-r', f'/clock:={plan.namespace}/clock']
     if plan.user_params is not None:
         ros_args += ['--params-file', str(plan.user_params)]
     ros_args += ['--params-file', str(generated)]
@@ -298,21 +311,26 @@ def run(args: argparse.Namespace) -> int:
 
 def _wait_for_loop(recorder: Recorder, processes: Processes, plan: Plan,
                    timeout: float) -> None:
-    """Wait until plant, controller and IK are on the graph before starting the motion."""
-    ns = (plan.namespace.rstrip('/') + '/') if plan.namespace.strip('/') else '/'
-    if not ns.startswith('/'):
-        ns = '/' + ns
+    """Wait until plant, controller and IK are up and the recorder hears the controller.
+
+    Only then does the trajectory start: the recorder must not miss the first ticks, and
+    the IK's output must already have its listener.
+    """
+    ns = plan.namespace + '/'
     topics = [ns + 'joint_states', ns + 'effort_command', ns + 'joint_reference']
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if all(recorder.count_publishers(t) > 0 for t in topics):
+        if (all(recorder.count_publishers(t) > 0 for t in topics)
+                and recorder.count_subscribers(ns + 'joint_reference') > 0
+                and recorder.error_sub.get_publisher_count() > 0
+                and recorder.tool_sub.get_publisher_count() > 0):
             return
         dead = processes.dead()
         if dead is not None:
             raise AnatError(f'{dead} exited during start-up:\n{processes.tail(dead)}')
         rclpy.spin_once(recorder, timeout_sec=0.1)
     raise AnatError(f'the loop did not come up within {timeout:g} s (waiting for '
-                    f'publishers on {topics})')
+                    f'publishers on {topics} and the controller\'s records)')
 
 
 def _record(recorder: Recorder, processes: Processes, timeout: float | None,

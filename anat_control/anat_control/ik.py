@@ -17,6 +17,7 @@ joint velocity near the stretched-out singularity.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,8 @@ from anat_description.model import AnatModel
 from anat_description.validation import finite_array, require_positive, require_vector
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: A workspace sample: x [m], x_dot [m/s], x_ddot [m/s^2], base frame.
+Sample = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -210,3 +213,19 @@ class ClikIntegrator:
             q = clipped
             limited = True
         return self.evaluate(q, v, x, x_dot, x_ddot, limited)
+
+    def advance(self, ref: JointReference, start: Sample, end: Sample, dt: float,
+                max_step: float) -> JointReference:
+        """Advance ``ref`` over a gap of ``dt`` [s] from sample ``start`` to ``end``.
+
+        A gap longer than ``max_step`` [s] is integrated in equal sub-steps against
+        samples interpolated linearly between the two: holding ``end`` over the whole gap
+        would feed a time-shifted task error into q_ddot_d. Each sample is
+        (x [m], x_dot [m/s], x_ddot [m/s^2]); the last sub-step uses ``end`` exactly.
+        """
+        steps = max(1, math.ceil(dt / max_step - 1e-9))
+        for j in range(1, steps + 1):
+            w = j / steps
+            x, x_dot, x_ddot = (a + w * (b - a) for a, b in zip(start, end, strict=True))
+            ref = self.step(ref, x, x_dot, x_ddot, dt / steps)
+        return ref

@@ -8,7 +8,6 @@ nearest the robot's. Nothing here depends on when messages arrive.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from typing import Any
 
@@ -64,8 +63,8 @@ IK_SPECS: dict[str, tuple[Any, Any]] = {
     'damping_max': (_D.damping_max, describe('DLS damping at a singular value of 0 [m]',
                                              low=1e-9, high=10.0)),
     'joint_weights': ([0.0], describe('W diagonal, one per active joint; [0.0] = none')),
-    'max_step': (0.001, describe('longest integration step [s]; longer gaps are '
-                                 'sub-stepped', low=1e-5, high=0.1)),
+    'max_step': (0.01, describe('longest integration step [s]; longer gaps between '
+                                'points are sub-stepped', low=1e-5, high=0.1)),
 }
 
 
@@ -96,6 +95,7 @@ class IkNode(Node):
         refuse_invalid(self, list(IK_SPECS), self._build, self._apply)
         self.ref: JointReference | None = None
         self.last_ns: int | None = None
+        self.last_sample: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.q_measured: np.ndarray | None = None
         self.pending: deque[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = deque()
         self.failure: str | None = None
@@ -189,14 +189,12 @@ class IkNode(Node):
 
     def _advance(self, t_ns: int, x: np.ndarray, x_dot: np.ndarray,
                  x_ddot: np.ndarray) -> JointReference:
-        if self.ref is None or self.last_ns is None:
+        if self.ref is None or self.last_ns is None or self.last_sample is None:
             ref = self.ik.start(x, x_dot, x_ddot, q_seed=self.q_measured)
         else:
-            dt = (t_ns - self.last_ns) * 1e-9
-            steps = max(1, math.ceil(dt / self.max_step - 1e-9))
-            ref = self.ref
-            for _ in range(steps):
-                ref = self.ik.step(ref, x, x_dot, x_ddot, dt / steps)
+            ref = self.ik.advance(self.ref, self.last_sample, (x, x_dot, x_ddot),
+                                  (t_ns - self.last_ns) * 1e-9, self.max_step)
+        self.last_sample = (x, x_dot, x_ddot)
         self.counts['points'] += 1
         self.counts['damped'] += int(ref.damped)
         self.counts['limited'] += int(ref.limited)
@@ -229,7 +227,7 @@ class IkNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``anat_ik``."""
-    return run_node(IkNode, args)
+    return run_node('anat_ik', IkNode, args)
 
 
 if __name__ == '__main__':

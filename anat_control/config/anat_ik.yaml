@@ -23,5 +23,5 @@
     damping_max: 0.02
     # W diagonal, one per active joint; [0.0] = none
     joint_weights: [0.0]
-    # longest integration step [s]; longer gaps are sub-stepped
-    max_step: 0.001
+    # longest integration step [s]; longer gaps between points are sub-stepped
+    max_step: 0.01

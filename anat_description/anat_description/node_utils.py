@@ -142,8 +142,12 @@ def diagnostics_array(stamp: Time, status: DiagnosticStatus) -> DiagnosticArray:
     return DiagnosticArray(header=Header(stamp=stamp), status=[status])
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """The Jazzy main(): init, build, spin, clean up; 2 if the configuration is refused."""
+def run_node(name: str, factory: Callable[[], Node], args: Sequence[str] | None = None
+             ) -> int:
+    """The Jazzy main(): init, build, spin, clean up; 2 if the configuration is refused.
+
+    ``name`` labels the fatal message of a refused configuration.
+    """
     rclpy.init(args=list(args) if args is not None else None)
     node = None
     try:
@@ -151,9 +155,14 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A signal can shut the context down in the middle of taking a message; that is
+        # a shutdown, not a fault. Anything else is.
+        if rclpy.ok():
+            raise
     except (AnatError, ParameterException) as exc:
         # A refused configuration at start-up: say why and exit non-zero.
-        print(f'[FATAL] {exc}', file=sys.stderr, flush=True)
+        print(f'[FATAL] [{name}]: {exc}', file=sys.stderr, flush=True)
         return 2
     finally:
         if node is not None:

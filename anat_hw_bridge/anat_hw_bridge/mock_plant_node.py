@@ -42,6 +42,7 @@ from anat_description.validation import finite_array, require_positive
 from anat_hw_bridge.plant import Plant, PlantConfig, PlantState
 
 MODES = ('realtime', 'lockstep')
+MAX_GAP_NS = 1_000_000_000  # [ns] longest interval integrated in one real-time tick
 SPECS: dict[str, tuple[Any, Any]] = {
     'urdf_path': ('', describe("robot model; '' = the URDF shipped in anat_description",
                                read_only=True)),
@@ -67,8 +68,8 @@ SPECS: dict[str, tuple[Any, Any]] = {
                                      high=10.0, read_only=True)),
     'seed': (0, describe('seed of the measurement noise', low=0, high=2**31 - 1,
                          integer=True, read_only=True)),
-    'command_timeout': (0.1, describe('realtime: brake when the newest command is older '
-                                      '[s]', low=0.0, high=10.0, read_only=True)),
+    'command_timeout': (0.1, describe('realtime: brake when the newest command stamp is '
+                                      'older [s]', low=0.0, high=10.0, read_only=True)),
     'lockstep_timeout': (2.0, describe('lockstep: report a wait for a command longer than '
                                        'this [s, wall]', low=0.01, high=3600.0,
                                        read_only=True)),
@@ -180,14 +181,18 @@ class MockPlantNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         self.monitor.tick(now_ns * 1e-9)
         if self.last_tick_ns is not None:
-            # A late tick integrates the time that really passed, up to five periods.
-            dt = min(now_ns - self.last_tick_ns, 5 * self.period_ns) * 1e-9
-            fresh = (self.command_wall_ns is not None and self.steady.now().nanoseconds
-                     - self.command_wall_ns <= self.config.command_timeout * 1e9)
-            if fresh and self.command is not None and dt > 0.0:
+            dt_ns = now_ns - self.last_tick_ns
+            # The watchdog judges the command only over time this node was awake: after a
+            # stall of our own, queued commands have not been read yet.
+            stalled = dt_ns > self.config.command_timeout * 1e9
+            fresh = self.command is not None and (
+                stalled or now_ns - self.command[0] <= self.config.command_timeout * 1e9)
+            if fresh and self.command is not None and dt_ns > 0:
                 self._release()
                 self.tau = self.plant.saturate(self.command[1])
-                self.state = self.plant.step(self.state, self.tau, dt)
+                # The robot keeps moving while the simulator is late: integrate the time
+                # that really passed (bounded, so that a very long stall stays cheap).
+                self.state = self.plant.step(self.state, self.tau, min(dt_ns, MAX_GAP_NS) * 1e-9)
                 self.counts['steps'] += 1
             else:
                 self._brake()
@@ -266,7 +271,7 @@ class MockPlantNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``anat_mock_plant``."""
-    return run_node(MockPlantNode, args)
+    return run_node('anat_mock_plant', MockPlantNode, args)
 
 
 if __name__ == '__main__':

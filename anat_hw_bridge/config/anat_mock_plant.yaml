@@ -29,7 +29,7 @@
     velocity_noise: 0.0
     # seed of the measurement noise (read-only)
     seed: 0
-    # realtime: brake when the newest command is older [s] (read-only)
+    # realtime: brake when the newest command stamp is older [s] (read-only)
     command_timeout: 0.1
     # lockstep: report a wait for a command longer than this [s, wall] (read-only)
     lockstep_timeout: 2.0

@@ -55,11 +55,14 @@ SPECS: dict[str, tuple[Any, Any]] = {
                                   high=3600.0, read_only=True)),
     'rate': (1000.0, describe('points per second of the reference stream [Hz]', low=1.0,
                               high=10000.0, read_only=True)),
-    'lookahead': (0.2, describe('how far ahead of the clock points are published [s]',
+    'lookahead': (0.5, describe('how far ahead of the clock points are published [s]',
                                 low=0.0, high=10.0, read_only=True)),
     'publish_rate': (100.0, describe('messages per second (wall clock) [Hz]', low=1.0,
                                      high=1000.0, read_only=True)),
     'frame_id': ('base_link', describe('frame of the points', read_only=True)),
+    'wait_for_subscribers': (1, describe('start the timeline once this many subscribers are '
+                                         'matched on workspace_reference', low=0, high=100,
+                                         integer=True, read_only=True)),
     'check_reach': (True, describe('refuse a rectangle the model cannot reach',
                                    read_only=True)),
     'urdf_path': ('', describe("robot model for the reach check; '' = shipped URDF",
@@ -101,6 +104,7 @@ class RectangleTrajectoryNode(Node):
                                               values['locked_positions'])
             self.rectangle.check_reachable(anat.workspace())
         self.frame_id = str(values['frame_id'])
+        self.wait_for = int(values['wait_for_subscribers'])
         self.period_ns = int(round(1e9 / self.stream.rate))
         if self.period_ns <= 0:
             raise ConfigError(f'rate = {self.stream.rate} is too high')
@@ -129,6 +133,10 @@ class RectangleTrajectoryNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         self.monitor.tick(self.steady.now().nanoseconds * 1e-9)
         if self.anchor_ns is None:
+            # Discovery can take seconds on a loaded machine: the timeline starts only
+            # once the receivers are matched, so nobody joins in the middle of a motion.
+            if self.reference_pub.get_subscription_count() < self.wait_for:
+                return
             self.anchor_ns = -(-now_ns // self.period_ns) * self.period_ns  # next grid time
             self.next_ns = self.anchor_ns
             self.path_pub.publish(self._path())
@@ -188,7 +196,7 @@ class RectangleTrajectoryNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``anat_rectangle_trajectory``."""
-    return run_node(RectangleTrajectoryNode, args)
+    return run_node('anat_rectangle_trajectory', RectangleTrajectoryNode, args)
 
 
 if __name__ == '__main__':

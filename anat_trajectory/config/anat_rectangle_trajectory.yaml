@@ -24,11 +24,13 @@
     # points per second of the reference stream [Hz] (read-only)
     rate: 1000.0
     # how far ahead of the clock points are published [s] (read-only)
-    lookahead: 0.2
+    lookahead: 0.5
     # messages per second (wall clock) [Hz] (read-only)
     publish_rate: 100.0
     # frame of the points (read-only)
     frame_id: "base_link"
+    # start the timeline once this many subscribers are matched on workspace_reference (read-only)
+    wait_for_subscribers: 1
     # refuse a rectangle the model cannot reach (read-only)
     check_reach: true
     # robot model for the reach check; '' = shipped URDF (read-only)

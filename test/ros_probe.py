@@ -1,0 +1,143 @@
+"""A separate ROS 2 process the integration tests use to look at a running graph.
+
+    python ros_probe.py record SECONDS OUT.json   # first messages of every ANAT topic
+    python ros_probe.py set NODE NAME JSON_VALUE  # a live parameter set; prints result
+    python ros_probe.py graph SECONDS OUT.json    # topics and who publishes them
+
+Every topic is subscribed with rclpy's default profile (reliable, volatile, depth 10),
+as ``ros2 topic echo`` does, except workspace_path, which is latched: there the probe
+asks for TRANSIENT_LOCAL, as ``ros2 topic echo`` adapts to a latched publisher.
+The environment (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE) comes from the test.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Path
+from rcl_interfaces.msg import Parameter, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+from rclpy.parameter import Parameter as RclpyParameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+
+def message_to_dict(msg: Any) -> Any:
+    """A ROS message as plain JSON-ready data (nested messages, arrays as lists)."""
+    if hasattr(msg, 'get_fields_and_field_types'):
+        return {name: message_to_dict(getattr(msg, name))
+                for name in msg.get_fields_and_field_types()}
+    if isinstance(msg, (list, tuple)) or type(msg).__name__ in ('ndarray', 'array'):
+        return [message_to_dict(item) for item in msg]
+    if isinstance(msg, bytes):
+        return list(msg)
+    if hasattr(msg, 'item'):
+        return msg.item()
+    return msg
+
+
+TOPICS = {
+    'workspace_reference': MultiDOFJointTrajectory,
+    'workspace_path': Path,
+    'joint_reference': JointTrajectory,
+    'joint_states': JointState,
+    'effort_command': JointState,
+    'tool_position': PointStamped,
+    'anat_controller/tracking_error': JointState,
+    '/diagnostics': DiagnosticArray,
+    '/clock': Clock,
+}
+KEEP = 200  # messages kept per topic
+
+
+def record(seconds: float, out: str) -> None:
+    """Subscribe to every topic for ``seconds`` and write the messages as JSON."""
+    node = Node('anat_test_probe')
+    got: dict[str, list[Any]] = {name: [] for name in TOPICS}
+    types: dict[str, str] = {}
+
+    def keeper(name: str):
+        def callback(msg: Any) -> None:
+            if len(got[name]) < KEEP or name == '/diagnostics':
+                got[name].append(message_to_dict(msg))
+        return callback
+
+    for name, msg_type in TOPICS.items():
+        qos: Any = 10
+        if name == 'workspace_path':
+            qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(msg_type, name, keeper(name), qos)
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    for name, topic_types in node.get_topic_names_and_types():
+        types[name] = topic_types[0]
+    with open(out, 'w', encoding='utf-8') as f:
+        json.dump({'messages': got, 'types': types}, f)
+    node.destroy_node()
+
+
+def set_parameter(node_name: str, name: str, value_json: str) -> None:
+    """Call NODE/set_parameters once and print the result as JSON."""
+    node = Node('anat_test_param_client')
+    client = node.create_client(SetParameters, f'{node_name}/set_parameters')
+    if not client.wait_for_service(timeout_sec=20.0):
+        print(json.dumps({'error': 'no set_parameters service'}))
+        return
+    value = RclpyParameter(name, value=json.loads(value_json)).to_parameter_msg().value
+    request = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
+        type=value.type, double_value=value.double_value,
+        double_array_value=value.double_array_value, integer_value=value.integer_value,
+        string_value=value.string_value))])
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=20.0)
+    result = future.result()
+    out = [{'successful': r.successful, 'reason': r.reason} for r in result.results] \
+        if result is not None else [{'error': 'no answer'}]
+    print(json.dumps(out))
+    node.destroy_node()
+
+
+def graph(seconds: float, out: str) -> None:
+    """Write the topics and, per topic, the namespaces of the nodes that publish it."""
+    node = Node('anat_test_graph')
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    result = {}
+    for name, _ in node.get_topic_names_and_types():
+        result[name] = sorted(f'{i.node_namespace}|{i.node_name}'
+                              for i in node.get_publishers_info_by_topic(name))
+    with open(out, 'w', encoding='utf-8') as f:
+        json.dump(result, f)
+    node.destroy_node()
+
+
+def main() -> None:
+    """Dispatch on the first argument."""
+    rclpy.init(args=[])
+    try:
+        command = sys.argv[1]
+        if command == 'record':
+            record(float(sys.argv[2]), sys.argv[3])
+        elif command == 'set':
+            set_parameter(sys.argv[2], sys.argv[3], sys.argv[4])
+        elif command == 'graph':
+            graph(float(sys.argv[2]), sys.argv[3])
+        else:
+            raise SystemExit(f'unknown command {command!r}')
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,286 @@
+"""The ROS 2 graph: real processes on real DDS (localhost only, one domain per test)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ros_helpers import experiment, new_domain_id, node_args, probe, ros_env, started
+
+from anat_description.model import load_model
+from anat_description.parameters import AnatParameters
+
+JOINTS = ['joint1', 'joint2', 'joint3', 'joint4', 'joint5']
+SAME_KEYS = ('joints', 'max_abs_joint_error_rad', 'rms_joint_error_rad',
+             'max_workspace_error_m', 'rms_workspace_error_m', 'laps', 'mode', 'controller',
+             'control_rate_hz', 'duration_s', 'ticks', 'expected_ticks')
+
+
+def short_lap(tmp_path: Path, name: str, lap: float, start_delay: float = 0.5,
+              **rectangle: object) -> Path:
+    """A parameter file with a shorter rectangle (and optional other rectangle fields).
+
+    Real-time runs hold longer at the start corner: on a loaded 2-core machine the
+    reference chain may need a second to flow after the trajectory starts.
+    """
+    params = {'lap_duration': lap, 'start_delay': start_delay, **rectangle}
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(json.dumps({'/**/anat_rectangle_trajectory':
+                                {'ros__parameters': params}}))
+    return path
+
+
+def test_lockstep_tracks_like_offline_and_repeats(tmp_path):
+    """Lockstep: four processes track the default rectangle to 1e-3, identically twice."""
+    domain = new_domain_id()
+    first, m1 = experiment(tmp_path / 'run1', domain, '--mode', 'lockstep', '--laps', '1')
+    assert first.returncode == 0, first.stdout + first.stderr
+    assert 'joint5' in first.stdout and '0.075' in first.stdout
+    assert m1['mode'] == 'lockstep' and m1['laps'] == 1 and m1['joints'] == JOINTS
+    assert max(m1['max_abs_joint_error_rad']) < 1e-3
+    assert m1['max_workspace_error_m'] < 1e-3
+    assert m1['ticks'] == m1['expected_ticks']  # every control tick was seen
+    second, m2 = experiment(tmp_path / 'run2', domain, '--mode', 'lockstep', '--laps', '1')
+    assert second.returncode == 0, second.stdout + second.stderr
+    assert {k: m2[k] for k in SAME_KEYS} == {k: m1[k] for k in SAME_KEYS}
+
+
+def test_realtime_runs_at_its_rate_and_tracks(tmp_path):
+    """Real time at 250 Hz: >= 90 % of the ticks happen and joint errors stay < 0.02."""
+    domain = new_domain_id()
+    params = short_lap(tmp_path, 'rt', 4.0, start_delay=2.0)
+    result, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--rate',
+                                 '250', '--params', str(params))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert metrics['control_rate_hz'] == 250.0 and metrics['mode'] == 'realtime'
+    assert metrics['ticks'] >= 0.9 * metrics['expected_ticks'], metrics
+    assert max(metrics['max_abs_joint_error_rad']) < 0.02, metrics
+    assert metrics['max_workspace_error_m'] < 0.01, metrics
+
+
+def test_two_robots_in_two_namespaces_do_not_cross_talk(tmp_path):
+    """Two lockstep graphs in one domain, /anat1 and /anat2, each track their own rectangle.
+
+    Each robot's nodes are remapped onto its own /<ns>/clock; crossed states or commands
+    would wreck the 1e-3 tracking of both.
+    """
+    domain = new_domain_id()
+    results: dict[str, tuple] = {}
+    params = {'anat1': short_lap(tmp_path, 'a1', 4.0),
+              'anat2': short_lap(tmp_path, 'a2', 4.0, center=[0.35, -0.05, 0.2])}
+
+    def one(ns: str) -> None:
+        results[ns] = experiment(tmp_path / ns, domain, '--mode', 'lockstep', '--namespace',
+                                 ns, '--params', str(params[ns]))
+
+    threads = [threading.Thread(target=one, args=(ns,)) for ns in params]
+    for t in threads:
+        t.start()
+    graph = probe(domain, 'graph', '8', str(tmp_path / 'graph.json'))
+    for t in threads:
+        t.join()
+    for ns, (result, metrics) in results.items():
+        assert result.returncode == 0, result.stdout + result.stderr
+        assert metrics['namespace'] == f'/{ns}'
+        assert max(metrics['max_abs_joint_error_rad']) < 1e-3, (ns, metrics)
+        assert metrics['max_workspace_error_m'] < 1e-3, (ns, metrics)
+        assert metrics['ticks'] == metrics['expected_ticks'], (ns, metrics)
+    assert graph.returncode == 0, graph.stderr
+    topics = json.loads((tmp_path / 'graph.json').read_text())
+    assert '/joint_states' not in topics and '/effort_command' not in topics
+    assert '/clock' not in topics
+    for ns in params:
+        for topic in ('joint_states', 'effort_command', 'joint_reference',
+                      'workspace_reference', 'clock'):
+            publishers = topics[f'/{ns}/{topic}']
+            assert publishers and all(p.startswith(f'/{ns}|') for p in publishers), topics
+
+
+def test_every_topic_carries_what_it_says(tmp_path):
+    """A separate subscriber sees each topic with its type, names, stamps and content."""
+    domain = new_domain_id()
+    params = short_lap(tmp_path, 'topics', 2.0)
+    box: dict[str, tuple] = {}
+    runner = threading.Thread(target=lambda: box.update(run=experiment(
+        tmp_path / 'run', domain, '--mode', 'lockstep', '--params', str(params))))
+    runner.start()
+    seen = probe(domain, 'record', '12', str(tmp_path / 'seen.json'))
+    runner.join()
+    assert box['run'][0].returncode == 0, box['run'][0].stderr
+    assert seen.returncode == 0, seen.stderr
+    data = json.loads((tmp_path / 'seen.json').read_text())
+    types, got = data['types'], data['messages']
+    assert types['/workspace_reference'] == 'trajectory_msgs/msg/MultiDOFJointTrajectory'
+    assert types['/workspace_path'] == 'nav_msgs/msg/Path'
+    assert types['/joint_reference'] == 'trajectory_msgs/msg/JointTrajectory'
+    assert types['/joint_states'] == 'sensor_msgs/msg/JointState'
+    assert types['/effort_command'] == 'sensor_msgs/msg/JointState'
+    assert types['/tool_position'] == 'geometry_msgs/msg/PointStamped'
+    assert types['/anat_controller/tracking_error'] == 'sensor_msgs/msg/JointState'
+    assert types['/diagnostics'] == 'diagnostic_msgs/msg/DiagnosticArray'
+    assert types['/clock'] == 'rosgraph_msgs/msg/Clock'
+    for topic in ('workspace_reference', 'workspace_path', 'joint_reference', 'joint_states',
+                  'effort_command', 'tool_position', 'anat_controller/tracking_error',
+                  '/diagnostics', '/clock'):
+        assert got[topic], f'nothing seen on {topic}'
+    check_workspace_reference(got['workspace_reference'])
+    check_path(got['workspace_path'][0])
+    check_joint_reference(got['joint_reference'])
+    check_joint_states(got['joint_states'])
+    check_effort_command(got['effort_command'], got['joint_states'])
+    check_tool_position(got['tool_position'])
+    check_tracking_error(got['anat_controller/tracking_error'])
+    check_diagnostics(got['/diagnostics'])
+
+
+def ns(stamp: dict) -> int:
+    """A builtin_interfaces Time/Duration as integer nanoseconds."""
+    return stamp['sec'] * 1_000_000_000 + stamp['nanosec']
+
+
+def check_workspace_reference(messages: list[dict]) -> None:
+    """Points on the 1 ms grid, increasing, each with position, velocity, acceleration."""
+    times = []
+    for msg in messages:
+        assert msg['joint_names'] == ['tool']
+        assert msg['header']['frame_id'] == 'base_link'
+        for point in msg['points']:
+            times.append(ns(msg['header']['stamp']) + ns(point['time_from_start']))
+            assert len(point['transforms']) == len(point['velocities']) == 1
+            assert len(point['accelerations']) == 1
+            p = point['transforms'][0]['translation']
+            assert 0.2 < p['x'] < 0.5 and abs(p['y']) < 0.2 and 0.1 < p['z'] < 0.4
+    steps = np.diff(times)
+    assert np.all(steps == 1_000_000), 'points must lie on the 1 ms grid, in order'
+
+
+def check_path(path: dict) -> None:
+    """The latched path: poses in base_link, stamped in increasing time order."""
+    assert path['header']['frame_id'] == 'base_link'
+    stamps = [ns(p['header']['stamp']) for p in path['poses']]
+    assert len(stamps) > 10 and bool(np.all(np.diff(stamps) >= 0))
+    assert stamps[-1] - stamps[0] == pytest.approx(2.5e9, abs=1e6)  # delay + one lap
+
+
+def check_joint_reference(messages: list[dict]) -> None:
+    """q_d, q_dot_d, q_ddot_d per named joint, finite, within the joint limits."""
+    model = load_model().model
+    for msg in messages:
+        assert msg['joint_names'] == JOINTS
+        for point in msg['points']:
+            q = np.array(point['positions'])
+            assert len(point['velocities']) == len(point['accelerations']) == 5
+            assert np.all(q >= model.lowerPositionLimit) and np.all(q <= model.upperPositionLimit)
+
+
+def check_joint_states(messages: list[dict]) -> None:
+    """All seven joints by name (locked ones at their values), stamps not decreasing."""
+    stamps = []
+    for msg in messages:
+        assert msg['name'] == JOINTS + ['joint6', 'joint7']
+        assert len(msg['position']) == len(msg['velocity']) == len(msg['effort']) == 7
+        assert msg['position'][5:] == [0.0, 0.0]
+        stamps.append(ns(msg['header']['stamp']))
+    assert bool(np.all(np.diff(stamps) >= 0))
+
+
+def check_effort_command(messages: list[dict], states: list[dict]) -> None:
+    """Named, stamped with a joint_states stamp (lockstep), within the effort limits."""
+    p = AnatParameters()
+    limits = np.array([p.prismatic_effort, *p.module_effort])
+    state_stamps = {ns(s['header']['stamp']) for s in states}
+    matched = 0
+    for msg in messages:
+        assert msg['name'] == JOINTS and not msg['position']
+        tau = np.array(msg['effort'])
+        assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= limits)
+        matched += ns(msg['header']['stamp']) in state_stamps
+    assert matched > 0
+    # At rest on the reference the command carries the weight: tau_1 = m g.
+    weight = 9.81 * sum(i.mass for i in load_model().model.inertias)
+    assert messages[0]['effort'][0] == pytest.approx(weight, rel=1e-3)
+
+
+def check_tool_position(messages: list[dict]) -> None:
+    """The measured tool point in base_link, on the rectangle's plane (x - z = const)."""
+    for msg in messages:
+        assert msg['header']['frame_id'] == 'base_link'
+        p = msg['point']
+        assert p['x'] - p['z'] == pytest.approx(0.40 - 0.25, abs=1e-3)
+
+
+def check_tracking_error(messages: list[dict]) -> None:
+    """Per-joint error q_d - q, its rate and the torque, one message per tick."""
+    stamps = []
+    for msg in messages:
+        assert msg['name'] == JOINTS
+        assert len(msg['position']) == len(msg['velocity']) == len(msg['effort']) == 5
+        assert max(abs(e) for e in msg['position']) < 1e-3
+        stamps.append(ns(msg['header']['stamp']))
+    assert np.all(np.diff(stamps) >= 0)
+
+
+def check_diagnostics(messages: list[dict]) -> None:
+    """Every node reports loop rate, jitter, overruns and the freshness of its input."""
+    by_name = {}
+    for msg in messages:
+        for status in msg['status']:
+            by_name[status['name']] = {kv['key']: kv['value'] for kv in status['values']}
+    freshness = {'/anat_mock_plant': 'command_age_ms', '/anat_controller': 'state_age_ms',
+                 '/anat_ik': 'input_age_ms', '/anat_rectangle_trajectory': 'points_sent'}
+    for name, key in freshness.items():
+        assert name in by_name, sorted(by_name)
+        values = by_name[name]
+        for common in ('loop_rate_hz', 'period_jitter_ms', 'overruns', key):
+            assert common in values, (name, values)
+
+
+def test_bad_gain_refused_at_start_up(tmp_path):
+    """A negative gain or a rate out of range stops the node with a clear message."""
+    domain = new_domain_id()
+    for ros_args, message in (
+            (['-p', 'kp:=[80.0, 35.0, -1.0, 25.0, 20.0]'], 'kp[2] = -1.0 must be > 0'),
+            (['-p', 'rate:=0.0'], 'rate'),
+            (['-p', 'kp:=[80.0, 35.0]'], 'kp has 2 gains but kd has 5'),
+            (['-p', "mode:='fast'"], "mode = 'fast' must be one of")):
+        result = subprocess.run(
+            [sys.executable, *node_args('anat_control.controller_node', *ros_args)],
+            capture_output=True, text=True, timeout=60,
+            env=ros_env(domain))
+        assert result.returncode == 2, (ros_args, result.stdout, result.stderr)
+        assert message in result.stderr, (ros_args, result.stderr)
+        assert 'Traceback' not in result.stderr
+
+
+def test_live_parameter_set_is_validated(tmp_path):
+    """A live set of a bad gain is refused with the reason; a good one takes effect."""
+    domain = new_domain_id()
+    args = node_args('anat_control.controller_node')
+    with started(args, domain, tmp_path / 'controller.log'):
+        bad = probe(domain, 'set', '/anat_controller', 'kd', '[80.0, 1.85, 2.0, 0.0, 12.0]')
+        good = probe(domain, 'set', '/anat_controller', 'kp', '[90.0, 35.0, 25.0, 25.0, 20.0]')
+        short = probe(domain, 'set', '/anat_controller', 'kp', '[1.0]')
+    assert json.loads(bad.stdout) == [{'successful': False,
+                                       'reason': 'kd[3] = 0.0 must be > 0'}]
+    assert json.loads(good.stdout) == [{'successful': True, 'reason': ''}]
+    refused = json.loads(short.stdout)[0]
+    assert not refused['successful'] and 'kp has 1 gains but kd has 5' in refused['reason']
+    assert 'gains now kp = [90.0' in (tmp_path / 'controller.log').read_text()
+
+
+def test_node_death_is_reported(tmp_path):
+    """A node that dies makes anat_experiment exit non-zero, naming it with its log."""
+    domain = new_domain_id()
+    params = tmp_path / 'bad.yaml'
+    params.write_text(json.dumps({'/**/anat_controller': {'ros__parameters': {
+        'kp': [80.0, 35.0, 25.0, 25.0, -20.0]}}}))
+    result, metrics = experiment(tmp_path / 'run', domain, '--params', str(params),
+                                 timeout=120.0)
+    assert result.returncode != 0 and not metrics
+    assert 'anat_controller' in result.stderr and 'kp[4] = -20.0 must be > 0' in result.stderr
+
