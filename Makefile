@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PACKAGES := anat_description anat_trajectory anat_hw_bridge anat_control
 OUT ?= out
 
-.PHONY: help setup run test lint bench urdf clean
+.PHONY: help setup run offline test lint bench urdf clean
 
 help:  ## list the targets
 	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-7s %s\n", $$1, $$2}'
@@ -19,8 +19,11 @@ $(VENV)/.installed: requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 		--config-settings editable_mode=compat $(foreach p,$(PACKAGES),-e ./$(p))
 	touch $@
 
-run: setup  ## the simulated rectangle experiment (offline closed loop, 2 laps)
-	$(VENV)/bin/anat_offline_sim --laps 2 --json $(OUT)/metrics.json
+run: setup  ## the simulated rectangle experiment: four ROS 2 nodes, lockstep, 2 laps
+	$(VENV)/bin/anat_experiment --laps 2 --mode lockstep --out $(OUT)
+
+offline: setup  ## the same experiment without ROS (cores only), 2 laps
+	$(VENV)/bin/anat_offline_sim --laps 2 --json $(OUT)/offline_metrics.json
 
 test: setup  ## the whole test suite
 	$(PY) -m pytest
