@@ -330,7 +330,7 @@ def _wait_for_loop(recorder: Recorder, processes: Processes, plan: Plan,
             raise AnatError(f'{dead} exited during start-up:\n{processes.tail(dead)}')
         rclpy.spin_once(recorder, timeout_sec=0.1)
     raise AnatError(f'the loop did not come up within {timeout:g} s (waiting for '
-                    f'publishers on {topics} and the controller\'s records)')
+                    f"publishers on {topics} and the controller's records)")
 
 
 def _record(recorder: Recorder, processes: Processes, timeout: float | None,
