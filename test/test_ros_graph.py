@@ -284,3 +284,38 @@ def test_node_death_is_reported(tmp_path):
     assert result.returncode != 0 and not metrics
     assert 'anat_controller' in result.stderr and 'kp[4] = -20.0 must be > 0' in result.stderr
 
+
+
+def test_lockstep_plant_waits_for_commands_and_reports_the_timeout(tmp_path):
+    """Alone in lockstep, the plant never advances, republishes its step, reports the wait."""
+    domain = new_domain_id()
+    args = node_args('anat_hw_bridge.mock_plant_node', '-p', 'mode:=lockstep',
+                     '-p', 'lockstep_timeout:=0.5')
+    log = tmp_path / 'plant.log'
+    with started(args, domain, log):
+        seen = probe(domain, 'record', '3', str(tmp_path / 'seen.json'))
+    got = json.loads((tmp_path / 'seen.json').read_text())['messages']
+    assert seen.returncode == 0, seen.stderr
+    assert len(got['joint_states']) >= 5  # republished while waiting
+    assert {ns(m['header']['stamp']) for m in got['joint_states']} == {0}
+    assert {ns(m['clock']) for m in got['/clock']} == {0}
+    plant = [s for m in got['/diagnostics'] for s in m['status']
+             if s['name'] == '/anat_mock_plant']
+    values = {kv['key']: kv['value'] for kv in plant[-1]['values']}
+    assert values['timeouts'] == '1' and values['steps'] == '0'
+    assert plant[-1]['level'] == [1]  # WARN
+    assert 'no effort_command for t = 0.000 s' in log.read_text()
+
+
+def test_realtime_plant_is_braked_without_commands(tmp_path):
+    """With no command at all, the real-time plant holds its state: joint 1 does not fall."""
+    domain = new_domain_id()
+    args = node_args('anat_hw_bridge.mock_plant_node', '-p', 'rate:=200.0')
+    with started(args, domain, tmp_path / 'plant.log'):
+        seen = probe(domain, 'record', '2.5', str(tmp_path / 'seen.json'))
+    assert seen.returncode == 0, seen.stderr
+    states = json.loads((tmp_path / 'seen.json').read_text())['messages']['joint_states']
+    assert len(states) > 50
+    mid = 0.5 * (AnatParameters().stroke[0] + AnatParameters().stroke[1])
+    assert all(s['position'][0] == pytest.approx(mid) for s in states)
+    assert all(s['effort'] == [0.0] * 7 for s in states)
