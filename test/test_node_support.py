@@ -12,10 +12,11 @@ import yaml
 
 from anat_control.controller_node import SPECS as CONTROLLER_SPECS
 from anat_control.controller_node import controller_config
-from anat_control.ik_node import IK_SPECS, MODEL_SPECS, ik_config
+from anat_control.ik_node import IK_SPECS, ik_config
 from anat_control.reference_buffer import ReferenceBuffer, ReferencePoint
 from anat_description.errors import ConfigError, InvalidInput
 from anat_description.loop_monitor import LoopMonitor
+from anat_description.node_utils import MODEL_SPECS
 from anat_description.param_files import node_parameters, read_parameter_file
 from anat_hw_bridge.mock_plant_node import SPECS as PLANT_SPECS
 from anat_hw_bridge.mock_plant_node import plant_config

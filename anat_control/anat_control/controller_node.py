@@ -30,18 +30,18 @@ from anat_control.laws import LAWS, TorqueOutput, make_law
 from anat_control.reference_buffer import ReferenceBuffer, ReferencePoint
 from anat_description.errors import ConfigError, InvalidInput
 from anat_description.loop_monitor import LoopMonitor
-from anat_description.model import load_model_from_parameters
 from anat_description.node_utils import (
     DIAGNOSTICS_QOS,
+    MODEL_SPECS,
     RECORD_QOS,
     REFERENCE_QOS,
     STATE_QOS,
     declare_parameters,
     describe,
-    diagnostics_array,
     duration_to_ns,
-    loop_status,
+    model_from_parameters,
     ns_to_stamp,
+    publish_status,
     refuse_invalid,
     run_node,
     stamp_to_ns,
@@ -51,10 +51,7 @@ from anat_description.validation import require_positive
 MODES = ('realtime', 'lockstep')
 _G = HierarchicalConfig()
 SPECS: dict[str, tuple[Any, Any]] = {
-    'urdf_path': ('', describe("robot model; '' = the URDF shipped in anat_description",
-                               read_only=True)),
-    'locked_joints': (['joint6', 'joint7'], describe('joints held fixed', read_only=True)),
-    'locked_positions': ([0.0, 0.0], describe('their values [rad or m]', read_only=True)),
+    **MODEL_SPECS,
     'controller': ('hierarchical', describe(f'torque law, one of {sorted(LAWS)}',
                                             read_only=True)),
     'kp': (list(_G.kp), describe('Kp_i of eq. (19) [1/s^2], joint 1 first; each > 0')),
@@ -107,8 +104,7 @@ class ControllerNode(Node):
         """Parameters -> config -> core -> publishers/subscriptions -> timers."""
         super().__init__('anat_controller')
         values = declare_parameters(self, SPECS)
-        self.anat = load_model_from_parameters(values['urdf_path'], values['locked_joints'],
-                                               values['locked_positions'])
+        self.anat = model_from_parameters(values)
         self.law_name = str(values['controller'])
         self.config = controller_config(values, self.anat.nq)
         self.output = TorqueOutput(make_law(self.law_name, self.anat.model, self.config.gains),
@@ -267,14 +263,12 @@ class ControllerNode(Node):
         state_age = 'none' if self.state is None else f'{(now_ns - self.state[0]) * 1e-6:.1f}'
         newest = self.buffer.newest_ns
         lead = 'none' if newest is None else f'{(newest - now_ns) * 1e-6:.1f}'
-        status = loop_status(self.get_fully_qualified_name(), 'anat', report, level, message, {
+        publish_status(self, self.diagnostics_pub, report, level, message, {
             'mode': self.config.mode,
             'state_age_ms': state_age,
             'reference_lead_ms': lead,
             **{k: str(v) for k, v in self.counts.items()},
         })
-        self.diagnostics_pub.publish(diagnostics_array(self.get_clock().now().to_msg(),
-                                                       status))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -35,12 +35,13 @@ from anat_control.ik import ClikIntegrator
 from anat_control.ik_node import IK_SPECS, ik_config
 from anat_control.metrics import ErrorAccumulator, Metrics, format_table
 from anat_description.errors import AnatError, ConfigError
-from anat_description.model import load_model_from_parameters
 from anat_description.node_utils import (
     LATCHED_QOS,
+    MODEL_SPECS,
     RECORD_QOS,
     REFERENCE_QOS,
     duration_to_ns,
+    model_from_parameters,
     stamp_to_ns,
 )
 from anat_description.param_files import node_parameters, read_parameter_file
@@ -54,7 +55,6 @@ NODES = (
     ('anat_ik', 'anat_control.ik_node'),
     ('anat_rectangle_trajectory', 'anat_trajectory.trajectory_node'),
 )
-MODEL_KEYS = ('urdf_path', 'locked_joints', 'locked_positions')
 
 
 @dataclass
@@ -85,12 +85,12 @@ def plan_run(args: argparse.Namespace) -> Plan:
         raise ConfigError(f'--laps {laps} must be >= 1')
     if not 1.0 <= rate <= 10000.0:
         raise ConfigError(f'--rate {rate} must be within [1, 10000] Hz')
-    model_values: dict[str, Any] = {'urdf_path': '', 'locked_joints': ['joint6', 'joint7'],
-                    'locked_positions': [0.0, 0.0]}
-    model_values.update({k: v for k, v in traj.items() if k in MODEL_KEYS})
-    anat = load_model_from_parameters(model_values['urdf_path'],
-                                      model_values['locked_joints'],
-                                      model_values['locked_positions'])
+    # The plant's model, as the nodes will load it (its own entry wins over the
+    # trajectory's); the start configuration is solved on it.
+    model_values = {name: default for name, (default, _) in MODEL_SPECS.items()}
+    for entry in (traj, node_parameters(files, 'anat_mock_plant', ns)):
+        model_values.update({k: v for k, v in entry.items() if k in MODEL_SPECS})
+    anat = model_from_parameters(model_values)
     rect = Rectangle(rectangle_config({**traj, 'laps': laps}))
     rect.check_reachable(anat.workspace())
     ik_values = {name: default for name, (default, _) in IK_SPECS.items()}

@@ -26,18 +26,18 @@ from trajectory_msgs.msg import (
 from anat_control.ik import ClikIntegrator, IkConfig, JointReference
 from anat_description.errors import AnatError, ConfigError, InvalidInput
 from anat_description.loop_monitor import LoopMonitor
-from anat_description.model import load_model_from_parameters
 from anat_description.node_utils import (
     DIAGNOSTICS_QOS,
+    MODEL_SPECS,
     REFERENCE_QOS,
     STATE_QOS,
     declare_parameters,
     describe,
-    diagnostics_array,
     duration_to_ns,
-    loop_status,
+    model_from_parameters,
     ns_to_duration,
     ns_to_stamp,
+    publish_status,
     refuse_invalid,
     run_node,
     stamp_to_ns,
@@ -45,12 +45,6 @@ from anat_description.node_utils import (
 from anat_description.validation import require_positive
 
 _D = IkConfig()
-MODEL_SPECS: dict[str, tuple[Any, Any]] = {
-    'urdf_path': ('', describe("robot model; '' = the URDF shipped in anat_description",
-                               read_only=True)),
-    'locked_joints': (['joint6', 'joint7'], describe('joints held fixed', read_only=True)),
-    'locked_positions': ([0.0, 0.0], describe('their values [rad or m]', read_only=True)),
-}
 IK_SPECS: dict[str, tuple[Any, Any]] = {
     'kp': (_D.kp, describe('task position gain [1/s^2]', low=1e-6, high=1e6)),
     'kd': (_D.kd, describe('task velocity gain [1/s]', low=1e-6, high=1e4)),
@@ -89,8 +83,7 @@ class IkNode(Node):
         super().__init__('anat_ik')
         values = declare_parameters(self, {**MODEL_SPECS, **IK_SPECS})
         self.max_step = require_positive('max_step', values['max_step'])
-        self.anat = load_model_from_parameters(values['urdf_path'], values['locked_joints'],
-                                               values['locked_positions'])
+        self.anat = model_from_parameters(values)
         self.ik = ClikIntegrator(self.anat, ik_config(values))
         refuse_invalid(self, list(IK_SPECS), self._build, self._apply)
         self.ref: JointReference | None = None
@@ -213,7 +206,7 @@ class IkNode(Node):
             level, message = b'\x00', 'tracking'
         age = ('none' if self.last_input_ns is None else
                f'{(self.steady.now().nanoseconds - self.last_input_ns) * 1e-6:.1f}')
-        status = loop_status(self.get_fully_qualified_name(), 'anat', report, level, message, {
+        publish_status(self, self.diagnostics_pub, report, level, message, {
             'input_age_ms': age,
             'points': str(self.counts['points']),
             'damped_points': str(self.counts['damped']),
@@ -221,8 +214,6 @@ class IkNode(Node):
             'max_task_error_m': f'{self.worst_task_error:.3e}',
             'sigma_min_m': 'none' if self.ref is None else f'{self.ref.sigma_min:.4f}',
         })
-        self.diagnostics_pub.publish(diagnostics_array(self.get_clock().now().to_msg(),
-                                                       status))
 
 
 def main(args: list[str] | None = None) -> int:

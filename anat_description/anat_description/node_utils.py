@@ -27,6 +27,7 @@ from std_msgs.msg import Header
 
 from anat_description.errors import AnatError
 from anat_description.loop_monitor import LoopReport
+from anat_description.model import AnatModel, load_model_from_parameters
 
 # QoS, one named decision per kind of topic. All are RELIABLE so that a default
 # `ros2 topic echo` and `ros2 bag record` see them, and lockstep runs lose nothing.
@@ -93,6 +94,21 @@ def describe(description: str, *, low: float | None = None, high: float | None =
     return descriptor
 
 
+#: The robot-model parameters every node declares (all read-only).
+MODEL_SPECS: dict[str, tuple[Any, ParameterDescriptor]] = {
+    'urdf_path': ('', describe("robot model; '' = the URDF shipped in anat_description",
+                               read_only=True)),
+    'locked_joints': (['joint6', 'joint7'], describe('joints held fixed', read_only=True)),
+    'locked_positions': ([0.0, 0.0], describe('their values [rad or m]', read_only=True)),
+}
+
+
+def model_from_parameters(values: dict[str, Any]) -> AnatModel:
+    """Load the robot model that the MODEL_SPECS values describe."""
+    return load_model_from_parameters(values['urdf_path'], values['locked_joints'],
+                                      values['locked_positions'])
+
+
 def declare_parameters(node: Node, specs: dict[str, tuple[Any, ParameterDescriptor]]
                        ) -> dict[str, Any]:
     """Declare every ``name: (default, descriptor)`` and return the current values."""
@@ -140,6 +156,14 @@ def loop_status(name: str, hardware_id: str, report: LoopReport, level: bytes,
 def diagnostics_array(stamp: Time, status: DiagnosticStatus) -> DiagnosticArray:
     """Wrap one status in the /diagnostics message."""
     return DiagnosticArray(header=Header(stamp=stamp), status=[status])
+
+
+def publish_status(node: Node, publisher: Any, report: LoopReport, level: bytes,
+                   message: str, extra: dict[str, str]) -> None:
+    """Publish the node's loop window and key/values on /diagnostics, stamped now."""
+    status = loop_status(node.get_fully_qualified_name(), 'anat', report, level, message,
+                         extra)
+    publisher.publish(diagnostics_array(node.get_clock().now().to_msg(), status))
 
 
 def run_node(name: str, factory: Callable[[], Node], args: Sequence[str] | None = None

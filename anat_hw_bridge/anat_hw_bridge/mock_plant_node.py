@@ -26,15 +26,15 @@ from std_msgs.msg import Header
 
 from anat_description.errors import ConfigError, InvalidInput
 from anat_description.loop_monitor import LoopMonitor
-from anat_description.model import load_model_from_parameters
 from anat_description.node_utils import (
     DIAGNOSTICS_QOS,
+    MODEL_SPECS,
     STATE_QOS,
     declare_parameters,
     describe,
-    diagnostics_array,
-    loop_status,
+    model_from_parameters,
     ns_to_stamp,
+    publish_status,
     run_node,
     stamp_to_ns,
 )
@@ -44,10 +44,7 @@ from anat_hw_bridge.plant import Plant, PlantConfig, PlantState
 MODES = ('realtime', 'lockstep')
 MAX_GAP_NS = 1_000_000_000  # [ns] longest interval integrated in one real-time tick
 SPECS: dict[str, tuple[Any, Any]] = {
-    'urdf_path': ('', describe("robot model; '' = the URDF shipped in anat_description",
-                               read_only=True)),
-    'locked_joints': (['joint6', 'joint7'], describe('joints held fixed', read_only=True)),
-    'locked_positions': ([0.0, 0.0], describe('their values [rad or m]', read_only=True)),
+    **MODEL_SPECS,
     'rate': (1000.0, describe('simulation and joint_states rate [Hz]', low=1.0,
                               high=10000.0, read_only=True)),
     'mode': ('realtime', describe("'realtime' (wall clock) or 'lockstep' (publishes /clock)",
@@ -115,8 +112,7 @@ class MockPlantNode(Node):
         self.config = MockPlantConfig(float(values['rate']), str(values['mode']),
                                       float(values['command_timeout']),
                                       float(values['lockstep_timeout']))
-        self.anat = load_model_from_parameters(values['urdf_path'], values['locked_joints'],
-                                               values['locked_positions'])
+        self.anat = model_from_parameters(values)
         self.plant = Plant(self.anat.model, plant_config(values))
         n = self.anat.nq
         initial = [float(q) for q in values['initial_positions']]
@@ -259,14 +255,12 @@ class MockPlantNode(Node):
             level, message = b'\x00', f'{self.config.mode} simulation'
         age = ('none' if self.command_wall_ns is None else
                f'{(self.steady.now().nanoseconds - self.command_wall_ns) * 1e-6:.1f}')
-        status = loop_status(self.get_fully_qualified_name(), 'anat', report, level, message, {
+        publish_status(self, self.diagnostics_pub, report, level, message, {
             'mode': self.config.mode,
             'sim_time_s': f'{self.t_ns * 1e-9:.3f}',
             'command_age_ms': age,
             **{k: str(v) for k, v in self.counts.items()},
         })
-        self.diagnostics_pub.publish(diagnostics_array(self.get_clock().now().to_msg(),
-                                                       status))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -21,17 +21,17 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 
 from anat_description.errors import ConfigError
 from anat_description.loop_monitor import LoopMonitor
-from anat_description.model import load_model_from_parameters
 from anat_description.node_utils import (
     DIAGNOSTICS_QOS,
     LATCHED_QOS,
+    MODEL_SPECS,
     REFERENCE_QOS,
     declare_parameters,
     describe,
-    diagnostics_array,
-    loop_status,
+    model_from_parameters,
     ns_to_duration,
     ns_to_stamp,
+    publish_status,
     run_node,
 )
 from anat_description.validation import require_positive
@@ -39,6 +39,7 @@ from anat_trajectory.rectangle import Rectangle, RectangleConfig, rectangle_conf
 
 _D = RectangleConfig()
 SPECS: dict[str, tuple[Any, Any]] = {
+    **MODEL_SPECS,
     'center': (list(_D.center), describe('rectangle center [m], base frame', read_only=True)),
     'u': (list(_D.u), describe('first in-plane direction (width)', read_only=True)),
     'v': (list(_D.v), describe('second in-plane direction (height)', read_only=True)),
@@ -65,10 +66,6 @@ SPECS: dict[str, tuple[Any, Any]] = {
                                          integer=True, read_only=True)),
     'check_reach': (True, describe('refuse a rectangle the model cannot reach',
                                    read_only=True)),
-    'urdf_path': ('', describe("robot model for the reach check; '' = shipped URDF",
-                               read_only=True)),
-    'locked_joints': (['joint6', 'joint7'], describe('joints held fixed', read_only=True)),
-    'locked_positions': ([0.0, 0.0], describe('their values [rad or m]', read_only=True)),
 }
 
 
@@ -100,8 +97,7 @@ class RectangleTrajectoryNode(Node):
                                    float(values['lookahead']), float(values['publish_rate']))
         self.rectangle = Rectangle(rectangle_config(values, t_start=self.stream.start_delay))
         if values['check_reach']:
-            anat = load_model_from_parameters(values['urdf_path'], values['locked_joints'],
-                                              values['locked_positions'])
+            anat = model_from_parameters(values)
             self.rectangle.check_reachable(anat.workspace())
         self.frame_id = str(values['frame_id'])
         self.wait_for = int(values['wait_for_subscribers'])
@@ -188,10 +184,9 @@ class RectangleTrajectoryNode(Node):
         phase = ('waiting' if self.anchor_ns is None else
                  'holding' if t < self.rectangle.config.t_start else
                  'moving' if t < self.rectangle.t_end else 'done')
-        status = loop_status(self.get_fully_qualified_name(), 'anat', report, b'\x00', phase,
-                             {'points_sent': str(self.points_sent),
-                              'lookahead_s': f'{self.stream.lookahead:g}'})
-        self.diagnostics_pub.publish(diagnostics_array(now.to_msg(), status))
+        publish_status(self, self.diagnostics_pub, report, b'\x00', phase,
+                       {'points_sent': str(self.points_sent),
+                        'lookahead_s': f'{self.stream.lookahead:g}'})
 
 
 def main(args: list[str] | None = None) -> int:
