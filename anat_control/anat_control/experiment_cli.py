@@ -46,6 +46,7 @@ from anat_description.node_utils import (
 )
 from anat_description.param_files import node_parameters, read_parameter_file
 from anat_trajectory.rectangle import Rectangle, rectangle_config
+from anat_trajectory.trajectory_node import SPECS as TRAJECTORY_SPECS
 
 MODES = ('lockstep', 'realtime')
 #: (node name, module) in start order; the trajectory comes last, once the loop is up.
@@ -69,6 +70,7 @@ class Plan:
     generated: dict[str, dict[str, Any]] = field(default_factory=dict)
     joints: tuple[str, ...] = ()
     controller: str = 'hierarchical'
+    motion_s: float = 0.0  # [s] planned hold + laps, in the run's time
 
 
 def plan_run(args: argparse.Namespace) -> Plan:
@@ -114,8 +116,9 @@ def plan_run(args: argparse.Namespace) -> Plan:
     }
     controller = str(node_parameters(files, 'anat_controller', ns).get('controller',
                                                                       'hierarchical'))
+    start_delay = float(traj.get('start_delay', TRAJECTORY_SPECS['start_delay'][0]))
     return Plan(args.mode, rate, laps, ns, args.params, generated, anat.joint_names,
-                controller)
+                controller, start_delay + rect.duration)
 
 
 class Recorder(Node):
@@ -284,19 +287,23 @@ def run(args: argparse.Namespace) -> int:
     rclpy.init(args=[])
     recorder = Recorder(plan.namespace)
     try:
+        failure = None
         for name, module in NODES:
             if name == 'anat_rectangle_trajectory':
-                _wait_for_loop(recorder, processes, plan, args.startup_timeout)
+                failure = _wait_for_loop(recorder, processes, plan, args.startup_timeout)
+                if failure is not None:
+                    break
             processes.start(name, module, ros_args)
-        failure = _record(recorder, processes, args.timeout, plan)
+        if failure is None:
+            failure = _record(recorder, processes, args.timeout, plan)
         if failure is not None:
-            print(failure, file=sys.stderr)
+            print(f'anat_experiment: {failure}', file=sys.stderr)
             return 1
+        metrics, extra = recorder.metrics(plan)
     finally:
         processes.stop()
-    metrics, extra = recorder.metrics(plan)
-    recorder.destroy_node()
-    rclpy.try_shutdown()
+        recorder.destroy_node()
+        rclpy.try_shutdown()
     document = {**metrics.to_dict(), **extra, 'namespace': plan.namespace,
                 'domain_id': domain}
     (out / 'metrics.json').write_text(json.dumps(document, indent=2) + '\n', encoding='utf-8')
@@ -310,11 +317,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _wait_for_loop(recorder: Recorder, processes: Processes, plan: Plan,
-                   timeout: float) -> None:
+                   timeout: float) -> str | None:
     """Wait until plant, controller and IK are up and the recorder hears the controller.
 
     Only then does the trajectory start: the recorder must not miss the first ticks, and
-    the IK's output must already have its listener.
+    the IK's output must already have its listener. Returns a failure message, or None.
     """
     ns = plan.namespace + '/'
     topics = [ns + 'joint_states', ns + 'effort_command', ns + 'joint_reference']
@@ -324,28 +331,35 @@ def _wait_for_loop(recorder: Recorder, processes: Processes, plan: Plan,
                 and recorder.count_subscribers(ns + 'joint_reference') > 0
                 and recorder.error_sub.get_publisher_count() > 0
                 and recorder.tool_sub.get_publisher_count() > 0):
-            return
-        dead = processes.dead()
-        if dead is not None:
-            raise AnatError(f'{dead} exited during start-up:\n{processes.tail(dead)}')
+            return None
+        failure = _death(processes)
+        if failure is not None:
+            return failure
         rclpy.spin_once(recorder, timeout_sec=0.1)
-    raise AnatError(f'the loop did not come up within {timeout:g} s (waiting for '
-                    f"publishers on {topics} and the controller's records)")
+    return (f'the loop did not come up within {timeout:g} s (waiting for publishers on '
+            f"{topics} and the controller's records)")
+
+
+def _death(processes: Processes) -> str | None:
+    """A message naming a node that exited, with the end of its log; None if all run."""
+    dead = processes.dead()
+    if dead is None:
+        return None
+    code = processes.running[dead].returncode
+    return f'node {dead} exited with code {code}; the end of its log:\n{processes.tail(dead)}'
 
 
 def _record(recorder: Recorder, processes: Processes, timeout: float | None,
             plan: Plan) -> str | None:
     """Spin until the run is over; return a failure message, or None."""
-    limit = timeout if timeout is not None else 60.0 + 20.0 * plan.laps * 10.0
+    limit = timeout if timeout is not None else 60.0 + 10.0 * plan.motion_s
     deadline = time.monotonic() + limit
     while not recorder.finished():
-        dead = processes.dead()
-        if dead is not None:
-            code = processes.running[dead].returncode
-            return (f'anat_experiment: node {dead} exited with code {code}; the end of '
-                    f'its log:\n{processes.tail(dead)}')
+        failure = _death(processes)
+        if failure is not None:
+            return failure
         if time.monotonic() > deadline:
-            return f'anat_experiment: the run did not finish within {limit:g} s'
+            return f'the run did not finish within {limit:g} s'
         rclpy.spin_once(recorder, timeout_sec=0.05)
     return None
 
