@@ -113,13 +113,13 @@ class ControllerNode(Node):
                        lambda v: controller_config({**values, **v}, self.anat.nq),
                        self._apply)
         self.fk_data = self.anat.model.createData()
+        self.frame_id = str(values['frame_id'])
         self.buffer = ReferenceBuffer(int(self.config.reference_timeout * 1e9))
         self.names = list(self.anat.joint_names)
         self.state: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp ns, q, v)
         self.pending_ns: int | None = None
         self.hold_q: np.ndarray | None = None
         self.holding = False
-        self.last_command_ns: int | None = None
         self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0, 'refused': 0}
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
@@ -135,7 +135,6 @@ class ControllerNode(Node):
         if self.config.mode == 'realtime':
             self.create_timer(1.0 / self.config.rate, self._on_timer)
         self.create_timer(1.0, self._diagnose, clock=self.steady)
-        self.frame_id = str(values['frame_id'])
 
     def _apply(self, config: ControllerConfig) -> None:
         self.config = config
@@ -236,7 +235,6 @@ class ControllerNode(Node):
             header=Header(stamp=ns_to_stamp(stamp_ns), frame_id=self.frame_id),
             point=Point(x=float(x[0]), y=float(x[1]), z=float(x[2]))))
         self.buffer.prune(t_ns)
-        self.last_command_ns = t_ns
 
     def _hold(self, q: np.ndarray) -> ReferencePoint:
         """Safe hold: rest at the last reference position, or where the robot is."""

@@ -32,8 +32,8 @@ from anat_description.model import AnatModel, load_model_from_parameters
 # QoS, one named decision per kind of topic. All are RELIABLE so that a default
 # `ros2 topic echo` and `ros2 bag record` see them, and lockstep runs lose nothing.
 
-#: High-rate state and commands (joint_states, effort_command, tool_position): only
-#: the newest sample matters to the loop; a short queue rides over scheduling hiccups.
+#: High-rate state and commands (joint_states, effort_command): only the newest sample
+#: matters to the loop; a short queue rides over scheduling hiccups.
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
@@ -43,7 +43,8 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Per-tick records for recorders and the experiment (tracking_error): deep queue.
+#: Per-tick records for recorders and the experiment (tracking_error, tool_position):
+#: a deep queue, so that a recorder that falls behind for a while loses nothing.
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
