@@ -35,8 +35,24 @@ def short_lap(tmp_path: Path, name: str, lap: float, start_delay: float = 0.5,
     return path
 
 
+def leftover_processes(marker: str) -> list[str]:
+    """Command lines of running processes that mention ``marker`` (a run's folder)."""
+    found = []
+    for cmdline in Path('/proc').glob('[0-9]*/cmdline'):
+        try:
+            args = cmdline.read_bytes().replace(b'\0', b' ').decode(errors='replace')
+        except OSError:
+            continue
+        if marker in args:
+            found.append(args)
+    return found
+
+
 def test_lockstep_tracks_like_offline_and_repeats(tmp_path):
-    """Lockstep: four processes track the default rectangle to 1e-3, identically twice."""
+    """Lockstep: four processes track the default rectangle to 1e-3, the same when loaded.
+
+    The second run shares the machine with a process that keeps one core busy.
+    """
     domain = new_domain_id()
     first, m1 = experiment(tmp_path / 'run1', domain, '--mode', 'lockstep', '--laps', '1')
     assert first.returncode == 0, first.stdout + first.stderr
@@ -45,7 +61,14 @@ def test_lockstep_tracks_like_offline_and_repeats(tmp_path):
     assert max(m1['max_abs_joint_error_rad']) < 1e-3
     assert m1['max_workspace_error_m'] < 1e-3
     assert m1['ticks'] == m1['expected_ticks']  # every control tick was seen
-    second, m2 = experiment(tmp_path / 'run2', domain, '--mode', 'lockstep', '--laps', '1')
+    assert not leftover_processes(str(tmp_path / 'run1'))  # it stopped what it started
+    hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'],
+                           start_new_session=True)
+    try:
+        second, m2 = experiment(tmp_path / 'run2', domain, '--mode', 'lockstep', '--laps', '1')
+    finally:
+        hog.kill()
+        hog.wait()
     assert second.returncode == 0, second.stdout + second.stderr
     assert {k: m2[k] for k in SAME_KEYS} == {k: m1[k] for k in SAME_KEYS}
 
@@ -255,6 +278,21 @@ def test_bad_gain_refused_at_start_up(tmp_path):
         assert result.returncode == 2, (ros_args, result.stdout, result.stderr)
         assert message in result.stderr, (ros_args, result.stderr)
         assert 'Traceback' not in result.stderr
+
+
+def test_urdf_path_parameter_overrides_the_model(tmp_path):
+    """A node loads the URDF named by urdf_path: a 6-module ANAT needs 7 gains, not 5."""
+    from anat_description.urdf_builder import make_urdf
+
+    params = AnatParameters(n_modules=6, module_effort=(5.0,) * 6, module_damping=(0.1,) * 6)
+    urdf = tmp_path / 'anat6.urdf'
+    urdf.write_text(make_urdf(params))
+    result = subprocess.run(
+        [sys.executable, *node_args('anat_control.controller_node', '-p', f'urdf_path:={urdf}',
+                                    '-p', "locked_joints:=['joint8', 'joint9']")],
+        capture_output=True, text=True, timeout=60, env=ros_env(new_domain_id()))
+    assert result.returncode == 2, result.stderr
+    assert 'kp and kd have 5 gains, the model has 7 active joints' in result.stderr
 
 
 def test_live_parameter_set_is_validated(tmp_path):
