@@ -261,6 +261,9 @@ def check_diagnostics(messages: list[dict]) -> None:
         values = by_name[name]
         for common in ('loop_rate_hz', 'period_jitter_ms', 'overruns', key):
             assert common in values, (name, values)
+    # Lockstep loops report in simulation time: on the grid, so no overrun.
+    assert by_name['/anat_controller']['overruns'] == '0'
+    assert float(by_name['/anat_mock_plant']['real_time_factor']) > 0.0
 
 
 def test_bad_gain_refused_at_start_up(tmp_path):

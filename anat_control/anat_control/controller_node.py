@@ -210,7 +210,10 @@ class ControllerNode(Node):
         if self.state is None:
             return
         stamp_ns, q, v = self.state
-        self.monitor.tick(self.steady.now().nanoseconds * 1e-9)
+        # Loop statistics in the loop's own time: wall clock in real time, simulation
+        # time in lockstep (where the wall-clock pace is the plant's to report).
+        self.monitor.tick((self.steady.now().nanoseconds if self.config.mode == 'realtime'
+                           else t_ns) * 1e-9)
         ref = self.buffer.at(t_ns)
         if ref is None:
             ref = self._hold(q)

@@ -95,7 +95,8 @@ class IkNode(Node):
         self.counts = {'points': 0, 'damped': 0, 'limited': 0}
         self.worst_task_error = 0.0
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.monitor = LoopMonitor(1e-3)
+        # Its nominal period is the spacing of the points, known from the first two.
+        self.monitor: LoopMonitor | None = None
         self.last_input_ns: int | None = None
 
         self.reference_pub = self.create_publisher(JointTrajectory, 'joint_reference',
@@ -169,7 +170,10 @@ class IkNode(Node):
                 self.failure = str(exc)
                 self.get_logger().error(f'IK stopped: {exc}')
                 break
-            self.monitor.tick(t_ns * 1e-9)
+            if self.monitor is None and self.last_ns is not None:
+                self.monitor = LoopMonitor((t_ns - self.last_ns) * 1e-9)
+            if self.monitor is not None:
+                self.monitor.tick(t_ns * 1e-9)
             self.last_ns = t_ns
             first_ns = t_ns if first_ns is None else first_ns
             out.points.append(JointTrajectoryPoint(
@@ -195,7 +199,7 @@ class IkNode(Node):
         return ref
 
     def _diagnose(self) -> None:
-        report = self.monitor.report()
+        report = (self.monitor or LoopMonitor(1.0)).report()
         if self.failure is not None:
             level, message = b'\x02', self.failure
         elif self.q_measured is None:

@@ -139,6 +139,7 @@ class MockPlantNode(Node):
         self.wait_since_ns = self.steady.now().nanoseconds
         self.last_publish_wall_ns = 0
         self.timed_out = False
+        self.wall_start_ns: int | None = None  # lockstep: wall time of the first step
 
         self.state_pub = self.create_publisher(JointState, 'joint_states', STATE_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
@@ -202,8 +203,10 @@ class MockPlantNode(Node):
         self.state = self.plant.step(self.state, self.tau, self.period_ns * 1e-9)
         self.t_ns += self.period_ns
         self.counts['steps'] += 1
-        self.monitor.tick(self.steady.now().nanoseconds * 1e-9)
+        self.monitor.tick(self.t_ns * 1e-9)  # simulation time: the loop's own time
         self.wait_since_ns = self.steady.now().nanoseconds
+        if self.wall_start_ns is None:
+            self.wall_start_ns = self.wait_since_ns
         self.timed_out = False
         self._publish_state(self.t_ns)
 
@@ -258,9 +261,17 @@ class MockPlantNode(Node):
         publish_status(self, self.diagnostics_pub, report, level, message, {
             'mode': self.config.mode,
             'sim_time_s': f'{self.t_ns * 1e-9:.3f}',
+            'real_time_factor': self._real_time_factor(),
             'command_age_ms': age,
             **{k: str(v) for k, v in self.counts.items()},
         })
+
+    def _real_time_factor(self) -> str:
+        """Lockstep: simulated seconds per wall-clock second since the first step."""
+        if self.wall_start_ns is None:
+            return 'none'
+        wall = (self.steady.now().nanoseconds - self.wall_start_ns) * 1e-9
+        return f'{self.t_ns * 1e-9 / wall:.3f}' if wall > 0.0 else 'none'
 
 
 def main(args: list[str] | None = None) -> int:
