@@ -38,10 +38,9 @@ from anat_description.errors import AnatError, ConfigError
 from anat_description.node_utils import (
     LATCHED_QOS,
     MODEL_SPECS,
-    RECORD_QOS,
-    REFERENCE_QOS,
     duration_to_ns,
     model_from_parameters,
+    reliable_qos,
     stamp_to_ns,
 )
 from anat_description.param_files import node_parameters, read_parameter_file
@@ -49,6 +48,9 @@ from anat_trajectory.rectangle import Rectangle, rectangle_config
 from anat_trajectory.trajectory_node import SPECS as TRAJECTORY_SPECS
 
 MODES = ('lockstep', 'realtime')
+#: The recorder's queues hold a whole run's bursts; the latched one also the history.
+DEEP_RECORD_QOS = reliable_qos(20000)
+DEEP_REFERENCE_QOS = reliable_qos(20000, latched=True)
 #: (node name, module) in start order; the trajectory comes last, once the loop is up.
 NODES = (
     ('anat_mock_plant', 'anat_hw_bridge.mock_plant_node'),
@@ -136,11 +138,11 @@ class Recorder(Node):
         self.newest_error = -1  # [ns] newest stamp seen, so finished() is O(1)
         self.newest_tool = -1
         self.error_sub = self.create_subscription(
-            JointState, 'anat_controller/tracking_error', self._on_error, _deep(RECORD_QOS))
+            JointState, 'anat_controller/tracking_error', self._on_error, DEEP_RECORD_QOS)
         self.tool_sub = self.create_subscription(PointStamped, 'tool_position', self._on_tool,
-                                                 _deep(RECORD_QOS))
+                                                 DEEP_RECORD_QOS)
         self.create_subscription(MultiDOFJointTrajectory, 'workspace_reference',
-                                 self._on_reference, _deep(REFERENCE_QOS))
+                                 self._on_reference, DEEP_REFERENCE_QOS)
         self.create_subscription(PathMsg, 'workspace_path', self._on_path, LATCHED_QOS)
 
     def _on_error(self, msg: JointState) -> None:
@@ -211,13 +213,6 @@ class Recorder(Node):
         extra = {'ticks': len(ticks), 'expected_ticks': expected,
                  'tool_samples': len(samples) - unmatched}
         return metrics, extra
-
-
-def _deep(qos: Any) -> Any:
-    """The same QoS with a queue deep enough for a whole run's bursts."""
-    from rclpy.qos import QoSProfile
-    return QoSProfile(history=qos.history, depth=20000, reliability=qos.reliability,
-                      durability=qos.durability)
 
 
 class Processes:

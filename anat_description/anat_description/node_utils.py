@@ -32,30 +32,29 @@ from anat_description.model import AnatModel, load_model_from_parameters
 # QoS, one named decision per kind of topic. All are RELIABLE so that a default
 # `ros2 topic echo` and `ros2 bag record` see them, and lockstep runs lose nothing.
 
+
+def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
+    """A RELIABLE keep-last profile; ``latched`` keeps the history for late joiners."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else DurabilityPolicy.VOLATILE))
+
+
 #: High-rate state and commands (joint_states, effort_command): only the newest sample
 #: matters to the loop; a short queue rides over scheduling hiccups.
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
+STATE_QOS = reliable_qos(10)
 #: Reference streams (workspace_reference, joint_reference): batches of future points,
 #: kept for late joiners (TRANSIENT_LOCAL, the last 100 batches): a receiver that starts
 #: after the sender still gets the points it needs, in order. Receivers drop repeats.
-REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                           reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+REFERENCE_QOS = reliable_qos(100, latched=True)
 #: Per-tick records for recorders and the experiment (tracking_error, tool_position):
 #: a deep queue, so that a recorder that falls behind for a while loses nothing.
-RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
+RECORD_QOS = reliable_qos(1000)
 #: Latched data (workspace_path): late joiners such as RViz still get the last message.
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED_QOS = reliable_qos(1, latched=True)
 #: /diagnostics, as diagnostic_aggregator expects.
-DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                             reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.VOLATILE)
+DIAGNOSTICS_QOS = reliable_qos(10)
 
 
 def stamp_to_ns(stamp: Time) -> int:
