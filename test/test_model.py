@@ -126,6 +126,7 @@ def test_reorder_matches_by_name(anat):
     names = ['joint5', 'joint7', 'joint1', 'joint3', 'joint2', 'joint4']
     values = np.array([5.0, 7.0, 1.0, 3.0, 2.0, 4.0])
     np.testing.assert_array_equal(anat.reorder(names, values), [1, 2, 3, 4, 5])
+    assert anat.name_to_index == {f'joint{i + 1}': i for i in range(5)}
     with pytest.raises(InvalidInput, match=r"missing joints \['joint4'\]"):
         anat.reorder(names[:-1], values[:-1])
     with pytest.raises(InvalidInput, match=r"unknown joint 'elbow'"):

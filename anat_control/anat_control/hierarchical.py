@@ -20,7 +20,6 @@ joint n first and down to joint 1 as the paper orders them.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,7 +86,3 @@ class HierarchicalLaw:
             q_bar[i], v_bar[i], a_bar[i] = q_d[i], v_d[i], a_d[i]
         return tau + self.friction * v
 
-
-def gains_from_sequences(kp: Sequence[float], kd: Sequence[float]) -> HierarchicalConfig:
-    """Build a validated config from two gain lists (e.g. ROS parameters)."""
-    return HierarchicalConfig(tuple(float(k) for k in kp), tuple(float(k) for k in kd))

@@ -29,7 +29,6 @@ class LoopMonitor:
         """Start an empty window for a loop of ``nominal_period_s`` [s]."""
         self.nominal = nominal_period_s
         self.threshold = overrun_factor * nominal_period_s
-        self.total_overruns = 0
         self._last: float | None = None
         self._reset()
 
@@ -51,7 +50,6 @@ class LoopMonitor:
             self._max = max(self._max, period)
             if period > self.threshold:
                 self._overruns += 1
-                self.total_overruns += 1
         else:
             self._start = t
         self._last = t

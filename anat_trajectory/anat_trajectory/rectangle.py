@@ -134,16 +134,6 @@ class Rectangle:
         return WorkspaceSample(a + delta * s, delta * (ds / duration),
                                delta * (dds / duration ** 2))
 
-    def path(self, points_per_edge: int = 20) -> np.ndarray:
-        """Return points [m] along one lap, closed (first point repeated at the end)."""
-        out = []
-        for i in range(4):
-            a, b = self.corners[i], self.corners[(i + 1) % 4]
-            for s in np.linspace(0.0, 1.0, points_per_edge, endpoint=False):
-                out.append(a + (b - a) * s)
-        out.append(self.corners[0])
-        return np.array(out)
-
     def check_reachable(self, workspace: Workspace, points_per_edge: int = 50) -> None:
         """Raise UnreachableTarget naming the first corner or edge outside ``workspace``."""
         for i, corner in enumerate(self.corners):
