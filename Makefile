@@ -2,10 +2,10 @@
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
-PACKAGES := anat_description anat_trajectory anat_hw_bridge anat_control
+PACKAGES := anat_description anat_ros_util anat_trajectory anat_hw_bridge anat_control anat_bringup
 OUT ?= out
 
-.PHONY: help setup run offline test lint bench urdf clean
+.PHONY: help setup run offline test lint bench urdf params clean
 
 help:  ## list the targets
 	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-7s %s\n", $$1, $$2}'
@@ -37,6 +37,9 @@ bench: setup  ## per-tick cost of the control-loop cores, against the 1 kHz budg
 
 urdf: setup  ## regenerate the shipped URDF from anat_description/parameters.py
 	$(VENV)/bin/anat_urdf
+
+params: setup  ## regenerate the nodes' config YAMLs and README tables from their specs
+	$(PY) -m anat_bringup.param_docs
 
 clean:  ## remove the venv, colcon folders and run outputs
 	rm -rf $(VENV) build install log $(OUT)

@@ -12,9 +12,9 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
-        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
     zip_safe=False,
     maintainer='ANAT developers',
     maintainer_email='dev@anat.invalid',
@@ -24,9 +24,6 @@ setup(
         'console_scripts': [
             'anat_ik = anat_control.ik_node:main',
             'anat_controller = anat_control.controller_node:main',
-            'anat_experiment = anat_control.experiment_cli:main',
-            'anat_offline_sim = anat_control.simulation:main',
-            'anat_benchmark = anat_control.benchmark:main',
         ],
     },
 )

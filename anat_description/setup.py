@@ -13,6 +13,7 @@ setup(
         ('share/' + package_name + '/urdf', ['anat_description/urdf/anat.urdf']),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
     zip_safe=False,
     maintainer='ANAT developers',
     maintainer_email='dev@anat.invalid',

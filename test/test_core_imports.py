@@ -1,31 +1,29 @@
-"""The math cores import neither rclpy nor message packages (pure core, thin node)."""
+"""Pure cores and one-way package arrows, checked on the imports of every module."""
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
+import textwrap
 from pathlib import Path
 
 import pytest
+from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parent.parent
-CORES = [
-    'anat_description/anat_description/errors.py',
-    'anat_description/anat_description/validation.py',
-    'anat_description/anat_description/parameters.py',
-    'anat_description/anat_description/model.py',
-    'anat_description/anat_description/urdf_builder.py',
-    'anat_description/anat_description/loop_monitor.py',
-    'anat_description/anat_description/param_files.py',
-    'anat_trajectory/anat_trajectory/rectangle.py',
-    'anat_control/anat_control/ik.py',
-    'anat_control/anat_control/hierarchical.py',
-    'anat_control/anat_control/laws.py',
-    'anat_control/anat_control/metrics.py',
-    'anat_control/anat_control/benchmark.py',
-    'anat_control/anat_control/reference_buffer.py',
-    'anat_control/anat_control/simulation.py',
-    'anat_hw_bridge/anat_hw_bridge/plant.py',
-]
+#: Which workspace packages each package may import: the arrows run one way.
+ALLOWED = {
+    'anat_description': set(),
+    'anat_ros_util': {'anat_description'},
+    'anat_trajectory': {'anat_description', 'anat_ros_util'},
+    'anat_control': {'anat_description', 'anat_ros_util'},
+    'anat_hw_bridge': {'anat_description', 'anat_ros_util'},
+    'anat_bringup': {'anat_description', 'anat_ros_util', 'anat_trajectory', 'anat_control',
+                     'anat_hw_bridge'},
+}
+#: The toolbox's rclpy adapters; every other module outside nodes and CLIs is pure.
+ROS_TOOLBOX = {'qos.py', 'node_params.py', 'diagnostics.py', 'node_main.py'}
 
 
 def imported_modules(path: Path) -> set[str]:
@@ -40,20 +38,92 @@ def imported_modules(path: Path) -> set[str]:
     return names
 
 
-@pytest.mark.parametrize('core', CORES)
-def test_core_imports_no_ros(core):
-    """A core module imports no rclpy and no *_msgs package."""
-    ros = {m for m in imported_modules(ROOT / core) if m == 'rclpy' or m.endswith('_msgs')}
-    assert not ros, f'{core} imports {sorted(ros)}'
+def modules(package: str) -> list[Path]:
+    """The Python modules of a package (its launch files included)."""
+    return sorted([*(ROOT / package / package).glob('*.py'),
+                   *(ROOT / package / 'launch').glob('*.py')])
 
 
 def is_ros_adapter(path: Path) -> bool:
-    """Nodes, command-line front ends and the node toolbox may import rclpy."""
-    return path.name.endswith(('_node.py', '_cli.py')) or path.name == 'node_utils.py'
+    """Nodes, command-line front ends, launch files and the toolbox's adapters."""
+    return (path.name.endswith(('_node.py', '_cli.py', '.launch.py'))
+            or (path.parent.name == 'anat_ros_util' and path.name in ROS_TOOLBOX))
 
 
-def test_every_non_node_module_is_listed():
-    """Every package module that is not a ROS adapter is in CORES: none escapes the check."""
-    found = {str(p.relative_to(ROOT)) for p in ROOT.glob('anat_*/anat_*/*.py')
-             if p.name != '__init__.py' and not is_ros_adapter(p)}
-    assert found == set(CORES)
+CORES = [p for package in ALLOWED for p in modules(package) if not is_ros_adapter(p)]
+
+
+@pytest.mark.parametrize('core', CORES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_core_imports_no_ros(core):
+    """A core module imports no rclpy, launch or *_msgs package."""
+    ros = {m for m in imported_modules(core)
+           if m in ('rclpy', 'launch', 'launch_ros') or m.endswith(('_msgs', '_interfaces'))}
+    assert not ros, f'{core} imports {sorted(ros)}'
+
+
+def test_the_cores_are_the_expected_ones():
+    """The math, the policies and the specs are among the pure modules checked above."""
+    names = {p.name for p in CORES}
+    assert {'ik.py', 'hierarchical.py', 'laws.py', 'tick_policy.py', 'plant.py',
+            'plant_policy.py', 'rectangle.py', 'model.py', 'params.py', 'graph.py',
+            'simulation.py', 'controller_params.py', 'mock_plant_params.py'} <= names
+
+
+@pytest.mark.parametrize('package', sorted(ALLOWED))
+def test_package_arrows_run_one_way(package):
+    """No arrow from control to hw_bridge, none into anat_bringup, description imports none."""
+    ours = set(ALLOWED)
+    for path in modules(package):
+        used = (imported_modules(path) & ours) - {package}
+        assert used <= ALLOWED[package], f'{path.relative_to(ROOT)} imports {sorted(used)}'
+
+
+@pytest.mark.parametrize('package', sorted(ALLOWED))
+def test_package_xml_declares_what_it_imports(package):
+    """Each package.xml names the workspace packages its modules import, and no more."""
+    declared = {d.name for d in parse_package(str(ROOT / package / 'package.xml')).exec_depends}
+    used = set()
+    for path in modules(package):
+        used |= (imported_modules(path) & set(ALLOWED)) - {package}
+    assert declared & set(ALLOWED) == used
+
+
+def test_description_has_no_middleware_dependency():
+    """anat_description's package.xml names no rclpy and no message package."""
+    pkg = parse_package(str(ROOT / 'anat_description/package.xml'))
+    names = {d.name for d in pkg.exec_depends + pkg.build_depends}
+    assert not {n for n in names if n == 'rclpy' or n.endswith(('_msgs', '_interfaces'))}
+
+
+def test_description_loads_where_rclpy_cannot_be_imported():
+    """In a process where importing rclpy or any message package fails, the model loads."""
+    script = textwrap.dedent("""
+        import importlib.abc, sys
+
+        class Block(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path=None, target=None):
+                top = name.split('.')[0]
+                if top in ('rclpy', 'launch', 'launch_ros') or top.endswith('_msgs'):
+                    raise ImportError(f'{name} is blocked in this test')
+                return None
+
+        sys.meta_path.insert(0, Block())
+        try:
+            import rclpy  # noqa: F401
+        except ImportError:
+            pass
+        else:
+            raise SystemExit('the block does not work')
+        import numpy as np
+        import anat_description
+        from anat_description.urdf_builder import make_urdf
+        anat = anat_description.load_model()
+        print(anat.joint_names, anat.tool_position(anat.model.createData(), anat.neutral()))
+        print(len(make_urdf(anat_description.AnatParameters())))
+        print(sorted(m for m in sys.modules if m.startswith('rclpy')))
+    """)
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert "'joint1'" in lines[0] and lines[-1] == '[]'

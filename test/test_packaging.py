@@ -1,4 +1,4 @@
-"""The workspace builds with colcon so that `ros2 run` on a real Jazzy install finds it."""
+"""The workspace builds and tests with colcon, so `ros2 run` on a Jazzy install finds it."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ import pytest
 from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ('anat_description', 'anat_trajectory', 'anat_control', 'anat_hw_bridge')
+PACKAGES = ('anat_description', 'anat_ros_util', 'anat_trajectory', 'anat_control',
+            'anat_hw_bridge', 'anat_bringup')
 
 
 def console_scripts(package: str) -> list[str]:
@@ -22,19 +23,31 @@ def console_scripts(package: str) -> list[str]:
             if ep.group == 'console_scripts']
 
 
-@pytest.fixture(scope='module')
-def colcon_install(tmp_path_factory) -> Path:
-    """Build the four packages with colcon into a temporary folder; return install/."""
-    colcon = shutil.which('colcon', path=str(Path(sys.executable).parent))
-    assert colcon is not None, 'colcon is not installed next to this Python'
-    base = tmp_path_factory.mktemp('colcon')
+def colcon(base: Path, verb: str, *extra: str) -> subprocess.CompletedProcess:
+    """Run ``colcon VERB`` on the workspace with its folders under ``base``."""
+    exe = shutil.which('colcon', path=str(Path(sys.executable).parent))
+    assert exe is not None, 'colcon is not installed next to this Python'
     result = subprocess.run(
-        [colcon, '--log-base', str(base / 'log'), 'build', '--base-paths', str(ROOT),
-         '--build-base', str(base / 'build'), '--install-base', str(base / 'install')],
-        cwd=base, capture_output=True, text=True, timeout=300,
+        [exe, '--log-base', str(base / 'log'), verb, '--base-paths', str(ROOT),
+         '--build-base', str(base / 'build'), '--install-base', str(base / 'install'),
+         *extra], cwd=base, capture_output=True, text=True, timeout=300,
         env={**os.environ, 'COLCON_HOME': str(base / 'home')})
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    return base / 'install'
+    return result
+
+
+@pytest.fixture(scope='module')
+def colcon_base(tmp_path_factory) -> Path:
+    """Build every package with colcon into a temporary folder; return that folder."""
+    base = tmp_path_factory.mktemp('colcon')
+    colcon(base, 'build')
+    return base
+
+
+@pytest.fixture(scope='module')
+def colcon_install(colcon_base) -> Path:
+    """The install/ folder of the colcon build."""
+    return colcon_base / 'install'
 
 
 @pytest.mark.parametrize('package', PACKAGES)
@@ -61,6 +74,26 @@ def test_urdf_installed_to_share(colcon_install):
     """The robot model is installed where robot_state_publisher users look for it."""
     urdf = colcon_install / 'anat_description/share/anat_description/urdf/anat.urdf'
     assert urdf.read_text(encoding='utf-8').startswith('<?xml')
+
+
+def test_launch_and_configs_installed_to_share(colcon_install):
+    """The launch file and every node's config YAML are where ros2 launch looks."""
+    share = colcon_install / 'anat_bringup/share/anat_bringup'
+    assert (share / 'launch/anat_experiment.launch.py').is_file()
+    assert (share / 'config/mismatch_and_sensors.yaml').is_file()
+    for package, node in (('anat_control', 'anat_controller'), ('anat_control', 'anat_ik'),
+                          ('anat_hw_bridge', 'anat_mock_plant'),
+                          ('anat_trajectory', 'anat_rectangle_trajectory')):
+        assert (colcon_install / package / 'share' / package / 'config' /
+                f'{node}.yaml').is_file()
+
+
+def test_colcon_test_runs_each_packages_lint_test(colcon_base):
+    """`colcon test` runs a test in every package (here its ruff test) and all pass."""
+    colcon(colcon_base, 'test', '--pytest-args', '-k', 'lint')
+    for package in PACKAGES:
+        report = (colcon_base / 'build' / package / 'pytest.xml').read_text(encoding='utf-8')
+        assert 'tests="1"' in report and 'failures="0"' in report and 'errors="0"' in report
 
 
 def test_executable_names_are_unique():

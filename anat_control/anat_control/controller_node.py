@@ -13,88 +13,27 @@ takes over.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
-
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PointStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory
 
-from anat_control.hierarchical import HierarchicalConfig
-from anat_control.laws import LAWS, TorqueOutput, make_law
-from anat_control.reference_buffer import ReferenceBuffer, ReferencePoint
-from anat_description.errors import ConfigError, InvalidInput
-from anat_description.loop_monitor import LoopMonitor
-from anat_description.node_utils import (
-    DIAGNOSTICS_QOS,
-    MODEL_SPECS,
-    RECORD_QOS,
-    REFERENCE_QOS,
-    STATE_QOS,
-    declare_parameters,
-    describe,
-    duration_to_ns,
-    model_from_parameters,
-    ns_to_stamp,
-    publish_status,
-    refuse_invalid,
-    run_node,
-    stamp_to_ns,
-)
-from anat_description.validation import require_positive
-
-MODES = ('realtime', 'lockstep')
-_G = HierarchicalConfig()
-SPECS: dict[str, tuple[Any, Any]] = {
-    **MODEL_SPECS,
-    'controller': ('hierarchical', describe(f'torque law, one of {sorted(LAWS)}',
-                                            read_only=True)),
-    'kp': (list(_G.kp), describe('Kp_i of eq. (19) [1/s^2], joint 1 first; each > 0')),
-    'kd': (list(_G.kd), describe('Kd_i of eq. (19) [1/s], joint 1 first; each > 0')),
-    'rate': (1000.0, describe('control rate [Hz] (realtime mode)', low=1.0, high=10000.0,
-                              read_only=True)),
-    'mode': ('realtime', describe("'realtime' (timer) or 'lockstep' (answers each state)",
-                                  read_only=True)),
-    'reference_timeout': (0.05, describe('age beyond the newest reference point after '
-                                         'which the controller holds [s]', low=0.0,
-                                         high=10.0)),
-    'state_timeout': (0.05, describe('age of joint_states after which no command is sent '
-                                     '[s] (realtime)', low=0.0, high=10.0)),
-    'frame_id': ('base_link', describe('frame of tool_position', read_only=True)),
-}
-GAIN_NAMES = ('kp', 'kd', 'reference_timeout', 'state_timeout')
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    """The controller node's validated settings."""
-
-    gains: HierarchicalConfig
-    rate: float  # [Hz]
-    mode: str
-    reference_timeout: float  # [s]
-    state_timeout: float  # [s]
-
-    def __post_init__(self) -> None:
-        """Check the fields; raise ConfigError naming field, value and rule."""
-        require_positive('rate', self.rate)
-        if self.mode not in MODES:
-            raise ConfigError(f'mode = {self.mode!r} must be one of {list(MODES)}')
-        require_positive('reference_timeout', self.reference_timeout, allow_zero=True)
-        require_positive('state_timeout', self.state_timeout, allow_zero=True)
-
-
-def controller_config(values: dict[str, Any], n: int) -> ControllerConfig:
-    """Build the validated config for a model of ``n`` active joints."""
-    gains = HierarchicalConfig(tuple(float(k) for k in values['kp']),
-                               tuple(float(k) for k in values['kd'])).for_joints(n)
-    return ControllerConfig(gains, float(values['rate']), str(values['mode']),
-                            float(values['reference_timeout']), float(values['state_timeout']))
+from anat_control.controller_params import CONTROLLER_SPEC, ControllerConfig
+from anat_control.laws import TorqueOutput, make_law
+from anat_control.reference_buffer import ReferencePoint
+from anat_control.tick_policy import ControllerTickPolicy, Tick, TickKind
+from anat_description.errors import InvalidInput
+from anat_ros_util.diagnostics import OK, WARN, DiagnosticsPublisher
+from anat_ros_util.loop_monitor import LoopMonitor
+from anat_ros_util.model_params import model_from_values
+from anat_ros_util.node_main import run_node
+from anat_ros_util.node_params import NodeParameters
+from anat_ros_util.qos import RECORD_QOS, REFERENCE_QOS, STATE_QOS
 
 
 class ControllerNode(Node):
@@ -103,23 +42,17 @@ class ControllerNode(Node):
     def __init__(self) -> None:
         """Parameters -> config -> core -> publishers/subscriptions -> timers."""
         super().__init__('anat_controller')
-        values = declare_parameters(self, SPECS)
-        self.anat = model_from_parameters(values)
-        self.law_name = str(values['controller'])
-        self.config = controller_config(values, self.anat.nq)
-        self.output = TorqueOutput(make_law(self.law_name, self.anat.model, self.config.gains),
-                                   self.anat.model)
-        refuse_invalid(self, GAIN_NAMES,
-                       lambda v: controller_config({**values, **v}, self.anat.nq),
-                       self._apply)
+        self.params = NodeParameters(self, CONTROLLER_SPEC)
+        self.anat = model_from_values(self.params.values)
+        self.config = self.params.require(lambda c: c.for_joints(self.anat.nq))
+        self.output = TorqueOutput(make_law(self.config.controller, self.anat.model,
+                                            self.config.gains), self.anat.model)
+        self.policy = ControllerTickPolicy(self.anat.nq, self.config.mode,
+                                           int(self.config.state_timeout * 1e9),
+                                           int(self.config.reference_timeout * 1e9))
+        self.params.on_change(self._apply)
         self.fk_data = self.anat.model.createData()
-        self.frame_id = str(values['frame_id'])
-        self.buffer = ReferenceBuffer(int(self.config.reference_timeout * 1e9))
         self.names = list(self.anat.joint_names)
-        self.state: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp ns, q, v)
-        self.pending_ns: int | None = None
-        self.hold_q: np.ndarray | None = None
-        self.holding = False
         self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0, 'refused': 0}
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
@@ -127,8 +60,7 @@ class ControllerNode(Node):
         self.command_pub = self.create_publisher(JointState, 'effort_command', STATE_QOS)
         self.tool_pub = self.create_publisher(PointStamped, 'tool_position', RECORD_QOS)
         self.error_pub = self.create_publisher(JointState, '~/tracking_error', RECORD_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                                     DIAGNOSTICS_QOS)
+        self.diagnostics = DiagnosticsPublisher(self)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, STATE_QOS)
         self.create_subscription(JointTrajectory, 'joint_reference', self._on_reference,
                                  REFERENCE_QOS)
@@ -137,10 +69,12 @@ class ControllerNode(Node):
         self.create_timer(1.0, self._diagnose, clock=self.steady)
 
     def _apply(self, config: ControllerConfig) -> None:
+        """Post-set: the new gains and timeouts take effect from the next tick."""
         self.config = config
-        self.output = TorqueOutput(make_law(self.law_name, self.anat.model, config.gains),
+        self.output = TorqueOutput(make_law(config.controller, self.anat.model, config.gains),
                                    self.anat.model)
-        self.buffer.timeout_ns = int(config.reference_timeout * 1e9)
+        self.policy.set_timeouts(int(config.state_timeout * 1e9),
+                                 int(config.reference_timeout * 1e9))
         self.get_logger().info(f'gains now kp = {list(config.gains.kp)}, '
                                f'kd = {list(config.gains.kd)}')
 
@@ -153,10 +87,9 @@ class ControllerNode(Node):
             self.counts['refused'] += 1
             self.get_logger().error(f'joint_states refused: {exc}', throttle_duration_sec=5.0)
             return
-        self.state = (stamp_to_ns(msg.header.stamp), q, v)
-        if self.config.mode == 'lockstep':
-            self.pending_ns = self.state[0]
-            self._try_lockstep()
+        tick = self.policy.on_state(Time.from_msg(msg.header.stamp).nanoseconds, q, v)
+        if tick is not None:
+            self._command(tick)
 
     def _on_reference(self, msg: JointTrajectory) -> None:
         try:
@@ -169,7 +102,7 @@ class ControllerNode(Node):
             self.get_logger().error(f'joint_reference refused: {exc}',
                                     throttle_duration_sec=5.0)
             return
-        base = stamp_to_ns(msg.header.stamp)
+        base = Time.from_msg(msg.header.stamp).nanoseconds
         for point in msg.points:
             if len(point.positions) != len(index):
                 self.counts['refused'] += 1
@@ -182,43 +115,36 @@ class ControllerNode(Node):
                 if len(field) == len(index):
                     values[index] = field
                 arrays.append(values)
+            t_ns = base + Duration.from_msg(point.time_from_start).nanoseconds
             try:
-                self.buffer.add(ReferencePoint(base + duration_to_ns(point.time_from_start),
-                                               *arrays))
+                self.policy.add_reference(ReferencePoint(t_ns, *arrays))
             except InvalidInput as exc:
                 self.counts['refused'] += 1
                 self.get_logger().error(str(exc), throttle_duration_sec=5.0)
-        if self.config.mode == 'lockstep':
-            self._try_lockstep()
+        tick = self.policy.poll()
+        if tick is not None:
+            self._command(tick)
 
     # Ticks -----------------------------------------------------------------------
-    def _try_lockstep(self) -> None:
-        """Answer the pending state once the reference covers its stamp."""
-        if self.pending_ns is not None and self.buffer.covers(self.pending_ns):
-            t_ns, self.pending_ns = self.pending_ns, None
-            self._tick(t_ns)
-
     def _on_timer(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
-        if self.state is None or now_ns - self.state[0] > self.config.state_timeout * 1e9:
+        tick = self.policy.on_timer(self.get_clock().now().nanoseconds)
+        if tick.kind is TickKind.NO_STATE:
             self.counts['no_state'] += 1
             return  # no command: the plant's watchdog brakes
-        self._tick(now_ns)
+        self._command(tick)
 
-    def _tick(self, t_ns: int) -> None:
-        """One control step at time ``t_ns``: reference, law, publish."""
-        if self.state is None:
+    def _command(self, tick: Tick) -> None:
+        """Compute and publish the command of one TRACK or HOLD tick."""
+        if tick.q is None or tick.v is None or tick.reference is None:
             return
-        stamp_ns, q, v = self.state
         # Loop statistics in the loop's own time: wall clock in real time, simulation
         # time in lockstep (where the wall-clock pace is the plant's to report).
         self.monitor.tick((self.steady.now().nanoseconds if self.config.mode == 'realtime'
-                           else t_ns) * 1e-9)
-        ref = self.buffer.at(t_ns)
-        if ref is None:
-            ref = self._hold(q)
-        else:
-            self.holding = False
+                           else tick.t_ns) * 1e-9)
+        if tick.entered_hold:
+            self.counts['holds'] += 1
+            self.get_logger().warning('no fresh joint_reference: holding position')
+        q, v, ref = tick.q, tick.v, tick.reference
         try:
             command = self.output.compute(q, v, ref.q, ref.v, ref.a)
         except InvalidInput as exc:
@@ -227,7 +153,7 @@ class ControllerNode(Node):
             return
         self.counts['ticks'] += 1
         self.counts['saturated'] += int(command.saturated.any())
-        stamp = ns_to_stamp(t_ns)
+        stamp = Time(nanoseconds=tick.t_ns).to_msg()
         self.command_pub.publish(JointState(header=Header(stamp=stamp), name=self.names,
                                             effort=command.tau.tolist()))
         self.error_pub.publish(JointState(
@@ -235,36 +161,24 @@ class ControllerNode(Node):
             velocity=(ref.v - v).tolist(), effort=command.tau.tolist()))
         x = self.anat.tool_position(self.fk_data, q)
         self.tool_pub.publish(PointStamped(
-            header=Header(stamp=ns_to_stamp(stamp_ns), frame_id=self.frame_id),
+            header=Header(stamp=Time(nanoseconds=tick.stamp_ns).to_msg(),
+                          frame_id=self.config.frame_id),
             point=Point(x=float(x[0]), y=float(x[1]), z=float(x[2]))))
-        self.buffer.prune(t_ns)
-
-    def _hold(self, q: np.ndarray) -> ReferencePoint:
-        """Safe hold: rest at the last reference position, or where the robot is."""
-        if not self.holding:
-            self.holding = True
-            self.counts['holds'] += 1
-            newest = self.buffer.newest_ns
-            last = self.buffer.at(newest) if newest is not None else None
-            self.hold_q = last.q.copy() if last is not None else q.copy()
-            self.get_logger().warning('no fresh joint_reference: holding position')
-        zero = np.zeros(self.anat.nq)
-        hold_q = self.hold_q if self.hold_q is not None else q
-        return ReferencePoint(0, hold_q, zero, zero)
 
     def _diagnose(self) -> None:
         report = self.monitor.report()
-        if self.state is None:
-            level, message = b'\x01', 'waiting for joint_states'
-        elif self.holding:
-            level, message = b'\x01', 'holding: no fresh joint_reference'
+        state = self.policy.state
+        if state is None:
+            level, message = WARN, 'waiting for joint_states'
+        elif self.policy.holding:
+            level, message = WARN, 'holding: no fresh joint_reference'
         else:
-            level, message = b'\x00', f'{self.law_name} control'
+            level, message = OK, f'{self.config.controller} control'
         now_ns = self.get_clock().now().nanoseconds
-        state_age = 'none' if self.state is None else f'{(now_ns - self.state[0]) * 1e-6:.1f}'
-        newest = self.buffer.newest_ns
+        state_age = 'none' if state is None else f'{(now_ns - state[0]) * 1e-6:.1f}'
+        newest = self.policy.buffer.newest_ns
         lead = 'none' if newest is None else f'{(newest - now_ns) * 1e-6:.1f}'
-        publish_status(self, self.diagnostics_pub, report, level, message, {
+        self.diagnostics.publish(report, level, message, {
             'mode': self.config.mode,
             'state_age_ms': state_age,
             'reference_lead_ms': lead,

@@ -9,12 +9,12 @@ nearest the robot's. Nothing here depends on when messages arrive.
 from __future__ import annotations
 
 from collections import deque
-from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 from trajectory_msgs.msg import (
@@ -23,56 +23,15 @@ from trajectory_msgs.msg import (
     MultiDOFJointTrajectory,
 )
 
-from anat_control.ik import ClikIntegrator, IkConfig, JointReference
-from anat_description.errors import AnatError, ConfigError, InvalidInput
-from anat_description.loop_monitor import LoopMonitor
-from anat_description.node_utils import (
-    DIAGNOSTICS_QOS,
-    MODEL_SPECS,
-    REFERENCE_QOS,
-    STATE_QOS,
-    declare_parameters,
-    describe,
-    duration_to_ns,
-    model_from_parameters,
-    ns_to_duration,
-    ns_to_stamp,
-    publish_status,
-    refuse_invalid,
-    run_node,
-    stamp_to_ns,
-)
-from anat_description.validation import require_positive
-
-_D = IkConfig()
-IK_SPECS: dict[str, tuple[Any, Any]] = {
-    'kp': (_D.kp, describe('task position gain [1/s^2]', low=1e-6, high=1e6)),
-    'kd': (_D.kd, describe('task velocity gain [1/s]', low=1e-6, high=1e4)),
-    'null_damping': (_D.null_damping, describe('self-motion damping [1/s]', low=0.0,
-                                               high=1e4)),
-    'null_posture': (_D.null_posture, describe('pull to the start posture [1/s^2]', low=0.0,
-                                               high=1e4)),
-    'sigma_threshold': (_D.sigma_threshold, describe('DLS starts below this singular value '
-                                                     '[m]', low=1e-9, high=10.0)),
-    'damping_max': (_D.damping_max, describe('DLS damping at a singular value of 0 [m]',
-                                             low=1e-9, high=10.0)),
-    'joint_weights': ([0.0], describe('W diagonal, one per active joint; [0.0] = none')),
-    'max_step': (0.01, describe('longest integration step [s]; longer gaps between '
-                                'points are sub-stepped', low=1e-5, high=0.1)),
-}
-
-
-def ik_config(values: dict[str, Any]) -> IkConfig:
-    """Build a validated IkConfig from parameter values."""
-    weights = [float(w) for w in values['joint_weights']]
-    return IkConfig(
-        kp=float(values['kp']), kd=float(values['kd']),
-        null_damping=float(values['null_damping']),
-        null_posture=float(values['null_posture']),
-        sigma_threshold=float(values['sigma_threshold']),
-        damping_max=float(values['damping_max']),
-        joint_weights=None if weights == [0.0] else tuple(weights),
-    )
+from anat_control.ik import ClikIntegrator, JointReference
+from anat_control.ik_params import IK_SPEC, IkNodeConfig
+from anat_description.errors import AnatError, InvalidInput
+from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
+from anat_ros_util.loop_monitor import LoopMonitor
+from anat_ros_util.model_params import model_from_values
+from anat_ros_util.node_main import run_node
+from anat_ros_util.node_params import NodeParameters
+from anat_ros_util.qos import REFERENCE_QOS, STATE_QOS
 
 
 class IkNode(Node):
@@ -81,11 +40,12 @@ class IkNode(Node):
     def __init__(self) -> None:
         """Parameters -> config -> core -> publishers/subscriptions -> timers."""
         super().__init__('anat_ik')
-        values = declare_parameters(self, {**MODEL_SPECS, **IK_SPECS})
-        self.max_step = require_positive('max_step', values['max_step'])
-        self.anat = model_from_parameters(values)
-        self.ik = ClikIntegrator(self.anat, ik_config(values))
-        refuse_invalid(self, list(IK_SPECS), self._build, self._apply)
+        self.params = NodeParameters(self, IK_SPEC)
+        self.anat = model_from_values(self.params.values)
+        config = self.params.require(lambda c: c.for_joints(self.anat.nq))
+        self.max_step = config.max_step
+        self.ik = ClikIntegrator(self.anat, config.ik)
+        self.params.on_change(self._apply)
         self.ref: JointReference | None = None
         self.last_ns: int | None = None
         self.last_sample: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -101,8 +61,7 @@ class IkNode(Node):
 
         self.reference_pub = self.create_publisher(JointTrajectory, 'joint_reference',
                                                    REFERENCE_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                                     DIAGNOSTICS_QOS)
+        self.diagnostics = DiagnosticsPublisher(self)
         # joint_states is only needed once, to seed the start; it is dropped after that.
         self.state_sub = self.create_subscription(JointState, 'joint_states',
                                                   self._on_joint_states, STATE_QOS)
@@ -110,18 +69,11 @@ class IkNode(Node):
                                  self._on_workspace, REFERENCE_QOS)
         self.create_timer(1.0, self._diagnose, clock=self.steady)
 
-    # Parameters ------------------------------------------------------------------
-    def _build(self, values: dict[str, Any]) -> tuple[IkConfig, float]:
-        config = ik_config(values)
-        if config.joint_weights is not None and len(config.joint_weights) != self.anat.nq:
-            raise ConfigError(f'joint_weights has {len(config.joint_weights)} values, '
-                              f'expected {self.anat.nq}')
-        return config, require_positive('max_step', values['max_step'])
-
-    def _apply(self, built: tuple[IkConfig, float]) -> None:
-        config, self.max_step = built
+    def _apply(self, config: IkNodeConfig) -> None:
+        """Post-set: new gains from the next point on; the start posture stays."""
+        self.max_step = config.max_step
         posture = self.ik.q_posture
-        self.ik = ClikIntegrator(self.anat, config)
+        self.ik = ClikIntegrator(self.anat, config.ik)
         self.ik.q_posture = posture
 
     # Inputs ----------------------------------------------------------------------
@@ -139,7 +91,7 @@ class IkNode(Node):
             self._drain()
 
     def _on_workspace(self, msg: MultiDOFJointTrajectory) -> None:
-        base = stamp_to_ns(msg.header.stamp)
+        base = Time.from_msg(msg.header.stamp).nanoseconds
         self.last_input_ns = self.steady.now().nanoseconds
         for point in msg.points:
             if not (point.transforms and point.velocities and point.accelerations):
@@ -148,7 +100,7 @@ class IkNode(Node):
                 continue
             p, v, a = (point.transforms[0].translation, point.velocities[0].linear,
                        point.accelerations[0].linear)
-            self.pending.append((base + duration_to_ns(point.time_from_start),
+            self.pending.append((base + Duration.from_msg(point.time_from_start).nanoseconds,
                                  np.array([p.x, p.y, p.z]), np.array([v.x, v.y, v.z]),
                                  np.array([a.x, a.y, a.z])))
         self._drain()
@@ -179,9 +131,9 @@ class IkNode(Node):
             out.points.append(JointTrajectoryPoint(
                 positions=self.ref.q.tolist(), velocities=self.ref.v.tolist(),
                 accelerations=self.ref.a.tolist(),
-                time_from_start=ns_to_duration(t_ns - first_ns)))
+                time_from_start=Duration(nanoseconds=t_ns - first_ns).to_msg()))
         if first_ns is not None:
-            out.header = Header(stamp=ns_to_stamp(first_ns))
+            out.header = Header(stamp=Time(nanoseconds=first_ns).to_msg())
             self.reference_pub.publish(out)
 
     def _advance(self, t_ns: int, x: np.ndarray, x_dot: np.ndarray,
@@ -201,16 +153,16 @@ class IkNode(Node):
     def _diagnose(self) -> None:
         report = (self.monitor or LoopMonitor(1.0)).report()
         if self.failure is not None:
-            level, message = b'\x02', self.failure
+            level, message = ERROR, self.failure
         elif self.q_measured is None:
-            level, message = b'\x01', 'waiting for joint_states'
+            level, message = WARN, 'waiting for joint_states'
         elif self.ref is None:
-            level, message = b'\x01', 'waiting for workspace_reference'
+            level, message = WARN, 'waiting for workspace_reference'
         else:
-            level, message = b'\x00', 'tracking'
+            level, message = OK, 'tracking'
         age = ('none' if self.last_input_ns is None else
                f'{(self.steady.now().nanoseconds - self.last_input_ns) * 1e-6:.1f}')
-        publish_status(self, self.diagnostics_pub, report, level, message, {
+        self.diagnostics.publish(report, level, message, {
             'input_age_ms': age,
             'points': str(self.counts['points']),
             'damped_points': str(self.counts['damped']),

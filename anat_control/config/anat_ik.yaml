@@ -1,6 +1,7 @@
 # The pseudo-inverse IK node (anat_ik), eq. (3).
 # Defaults of every parameter; `ros2 run ... --ros-args --params-file` this file
 # (or a copy) to change them. Values marked read-only take effect at start-up.
+# Generated from the node's spec by `make params`; do not edit by hand.
 /**/anat_ik:
   ros__parameters:
     # robot model; '' = the URDF shipped in anat_description (read-only)

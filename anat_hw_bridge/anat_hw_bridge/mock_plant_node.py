@@ -8,98 +8,36 @@ waits it republishes step k (for late joiners) and reports a wait longer than
 loaded and an idle machine.
 
 Watchdog: with no command yet, or none fresher than ``command_timeout`` (realtime), the
-joints are braked: the state is held and the applied effort is zero.
+joints are braked: the state is held and the applied effort is zero. The decisions are
+the pure policies of :mod:`anat_hw_bridge.plant_policy`.
+
+Each step is measured once (encoder quantization, seeded noise), and every publication
+of that step carries the same measurement, so a lockstep run with noise repeats exactly.
+``~/true_joint_states`` carries the true state of the simulation (the ground truth a
+real robot does not have), with the stamp of the measured one.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
-
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from anat_description.errors import ConfigError, InvalidInput
-from anat_description.loop_monitor import LoopMonitor
-from anat_description.node_utils import (
-    DIAGNOSTICS_QOS,
-    MODEL_SPECS,
-    STATE_QOS,
-    declare_parameters,
-    describe,
-    model_from_parameters,
-    ns_to_stamp,
-    publish_status,
-    run_node,
-    stamp_to_ns,
-)
-from anat_description.validation import finite_array, require_positive
-from anat_hw_bridge.plant import Plant, PlantConfig, PlantState
-
-MODES = ('realtime', 'lockstep')
-MAX_GAP_NS = 1_000_000_000  # [ns] longest interval integrated in one real-time tick
-SPECS: dict[str, tuple[Any, Any]] = {
-    **MODEL_SPECS,
-    'rate': (1000.0, describe('simulation and joint_states rate [Hz]', low=1.0,
-                              high=10000.0, read_only=True)),
-    'mode': ('realtime', describe("'realtime' (wall clock) or 'lockstep' (publishes /clock)",
-                                  read_only=True)),
-    'initial_positions': ([0.0], describe('start configuration per active joint [m, rad]; '
-                                          '[0.0] = mid-range', read_only=True)),
-    'mass_scale': (1.0, describe('plant masses/inertias vs the model', low=0.01, high=100.0,
-                                 read_only=True)),
-    'friction_scale': (1.0, describe('plant friction vs the model', low=0.0, high=100.0,
-                                     read_only=True)),
-    'max_step': (0.0005, describe('longest RK4 sub-step [s]', low=1e-6, high=0.01,
-                                  read_only=True)),
-    'encoder_resolution': ([0.0], describe('per active joint [m or rad per count]; '
-                                           '[0.0] = ideal', read_only=True)),
-    'position_noise': (0.0, describe('position noise std [m or rad]', low=0.0, high=1.0,
-                                     read_only=True)),
-    'velocity_noise': (0.0, describe('velocity noise std [m/s or rad/s]', low=0.0,
-                                     high=10.0, read_only=True)),
-    'seed': (0, describe('seed of the measurement noise', low=0, high=2**31 - 1,
-                         integer=True, read_only=True)),
-    'command_timeout': (0.1, describe('realtime: brake when the newest command stamp is '
-                                      'older [s]', low=0.0, high=10.0, read_only=True)),
-    'lockstep_timeout': (2.0, describe('lockstep: report a wait for a command longer than '
-                                       'this [s, wall]', low=0.01, high=3600.0,
-                                       read_only=True)),
-}
-
-
-@dataclass(frozen=True)
-class MockPlantConfig:
-    """The node's validated settings (the plant core validates its own)."""
-
-    rate: float  # [Hz]
-    mode: str
-    command_timeout: float  # [s]
-    lockstep_timeout: float  # [s, wall]
-
-    def __post_init__(self) -> None:
-        """Check the fields; raise ConfigError naming field, value and rule."""
-        require_positive('rate', self.rate)
-        if self.mode not in MODES:
-            raise ConfigError(f'mode = {self.mode!r} must be one of {list(MODES)}')
-        require_positive('command_timeout', self.command_timeout, allow_zero=True)
-        require_positive('lockstep_timeout', self.lockstep_timeout)
-
-
-def plant_config(values: dict[str, Any]) -> PlantConfig:
-    """Build the plant core's config from parameter values."""
-    resolution = [float(r) for r in values['encoder_resolution']]
-    return PlantConfig(
-        max_step=float(values['max_step']), mass_scale=float(values['mass_scale']),
-        friction_scale=float(values['friction_scale']),
-        encoder_resolution=None if resolution == [0.0] else tuple(resolution),
-        position_noise=float(values['position_noise']),
-        velocity_noise=float(values['velocity_noise']))
+from anat_description.errors import InvalidInput
+from anat_description.validation import finite_array
+from anat_hw_bridge.mock_plant_params import MOCK_PLANT_SPEC
+from anat_hw_bridge.plant import Plant, PlantState
+from anat_hw_bridge.plant_policy import BrakeEvent, CommandWatchdog, LockstepStepper
+from anat_ros_util.diagnostics import OK, WARN, DiagnosticsPublisher
+from anat_ros_util.loop_monitor import LoopMonitor
+from anat_ros_util.model_params import model_from_values
+from anat_ros_util.node_main import run_node
+from anat_ros_util.node_params import NodeParameters
+from anat_ros_util.qos import RECORD_QOS, STATE_QOS
 
 
 class MockPlantNode(Node):
@@ -108,42 +46,30 @@ class MockPlantNode(Node):
     def __init__(self) -> None:
         """Parameters -> config -> core -> publishers/subscriptions -> timers."""
         super().__init__('anat_mock_plant')
-        values = declare_parameters(self, SPECS)
-        self.config = MockPlantConfig(float(values['rate']), str(values['mode']),
-                                      float(values['command_timeout']),
-                                      float(values['lockstep_timeout']))
-        self.anat = model_from_parameters(values)
-        self.plant = Plant(self.anat.model, plant_config(values))
+        params = NodeParameters(self, MOCK_PLANT_SPEC)
+        self.config = params.config
+        self.anat = model_from_values(params.values)
+        self.plant = Plant(self.anat.model, self.config.plant)
         n = self.anat.nq
-        initial = [float(q) for q in values['initial_positions']]
-        q0 = self.anat.neutral() if initial == [0.0] else finite_array(
-            'initial_positions', initial, n)
-        low, high = self.anat.model.lowerPositionLimit, self.anat.model.upperPositionLimit
-        if np.any(q0 < low) or np.any(q0 > high):
-            raise ConfigError(f'initial_positions = {q0.tolist()} must lie within the joint '
-                              f'limits {low.tolist()} .. {high.tolist()}')
-        self.state = PlantState(q0, np.zeros(n))
-        self.rng = np.random.default_rng(int(values['seed']))
-        self.period_ns = int(round(1e9 / self.config.rate))
+        self.state = PlantState(self.config.start_state(self.anat), np.zeros(n))
+        self.rng = np.random.default_rng(self.config.seed)
         self.names = list(self.anat.joint_names) + list(self.anat.locked)
         self.locked_values = [float(v) for v in self.anat.locked.values()]
         self.tau = np.zeros(n)  # the effort applied over the last step [N, N.m]
-        self.command: tuple[int, np.ndarray] | None = None  # (stamp ns, tau)
-        self.command_wall_ns: int | None = None
-        self.braked = True
+        self.measured: tuple[np.ndarray, np.ndarray] | None = None  # of the current step
         self.counts = {'steps': 0, 'commands': 0, 'refused': 0, 'timeouts': 0, 'brakes': 0}
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
-        self.t_ns = 0
-        self.last_tick_ns: int | None = None
-        self.wait_since_ns = self.steady.now().nanoseconds
-        self.last_publish_wall_ns = 0
-        self.timed_out = False
+        self.watchdog = CommandWatchdog(int(self.config.command_timeout * 1e9))
+        self.stepper = LockstepStepper(self.config.period_ns,
+                                       int(self.config.lockstep_timeout * 1e9))
+        self.stepper.start(self.steady.now().nanoseconds)
+        self.command_wall_ns: int | None = None
         self.wall_start_ns: int | None = None  # lockstep: wall time of the first step
 
         self.state_pub = self.create_publisher(JointState, 'joint_states', STATE_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                                     DIAGNOSTICS_QOS)
+        self.true_pub = self.create_publisher(JointState, '~/true_joint_states', RECORD_QOS)
+        self.diagnostics = DiagnosticsPublisher(self)
         self.clock_pub = (self.create_publisher(ClockMsg, '/clock', STATE_QOS)
                           if self.config.mode == 'lockstep' else None)
         self.create_subscription(JointState, 'effort_command', self._on_command, STATE_QOS)
@@ -151,8 +77,14 @@ class MockPlantNode(Node):
             self.create_timer(1.0 / self.config.rate, self._on_realtime_tick)
         else:
             self.create_timer(0.05, self._lockstep_watchdog, clock=self.steady)
-            self._publish_state(self.t_ns)
+            self._publish_state(self.stepper.t_ns)
         self.create_timer(1.0, self._diagnose, clock=self.steady)
+
+    @property
+    def braked(self) -> bool:
+        """True while the mode's brake is on."""
+        policy = self.stepper if self.config.mode == 'lockstep' else self.watchdog
+        return policy.brake.on
 
     # Inputs ----------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
@@ -164,103 +96,99 @@ class MockPlantNode(Node):
             self.get_logger().error(f'effort_command refused: {exc}',
                                     throttle_duration_sec=5.0)
             return
-        stamp_ns = stamp_to_ns(msg.header.stamp)
+        stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         self.counts['commands'] += 1
         self.command_wall_ns = self.steady.now().nanoseconds
-        if self.config.mode == 'lockstep':
-            if stamp_ns == self.t_ns:  # an answer to an older step is stale: ignore it
-                self._lockstep_step(tau)
+        if self.config.mode == 'realtime':
+            self.watchdog.on_command(stamp_ns, tau)
             return
-        self.command = (stamp_ns, tau)
+        step, event = self.stepper.on_command(stamp_ns, self.command_wall_ns)
+        if step:
+            self._log_brake(event)
+            self._lockstep_step(tau)
 
     # realtime ----------------------------------------------------------------------
     def _on_realtime_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         self.monitor.tick(now_ns * 1e-9)
-        if self.last_tick_ns is not None:
-            dt_ns = now_ns - self.last_tick_ns
-            # The watchdog judges the command only over time this node was awake: after a
-            # stall of our own, queued commands have not been read yet.
-            stalled = dt_ns > self.config.command_timeout * 1e9
-            fresh = self.command is not None and (
-                stalled or now_ns - self.command[0] <= self.config.command_timeout * 1e9)
-            if fresh and self.command is not None and dt_ns > 0:
-                self._release()
-                self.tau = self.plant.saturate(self.command[1])
-                # The robot keeps moving while the simulator is late: integrate the time
-                # that really passed (bounded, so that a very long stall stays cheap).
-                self.state = self.plant.step(self.state, self.tau, min(dt_ns, MAX_GAP_NS) * 1e-9)
-                self.counts['steps'] += 1
-            else:
-                self._brake()
-        self.last_tick_ns = now_ns
+        tick = self.watchdog.tick(now_ns)
+        self._log_brake(tick.event)
+        if tick.step and tick.tau is not None:
+            self.tau = self.plant.saturate(tick.tau)
+            self.state = self.plant.step(self.state, self.tau, tick.dt_ns * 1e-9)
+            self.counts['steps'] += 1
+        elif self.watchdog.brake.on:
+            self._hold()
+        self.measured = None  # the state moved (or time passed): measure anew
         self._publish_state(now_ns)
 
     # lockstep ----------------------------------------------------------------------
     def _lockstep_step(self, tau: np.ndarray) -> None:
-        self._release()
         self.tau = self.plant.saturate(tau)
-        self.state = self.plant.step(self.state, self.tau, self.period_ns * 1e-9)
-        self.t_ns += self.period_ns
+        self.state = self.plant.step(self.state, self.tau, self.config.period_ns * 1e-9)
+        self.measured = None
         self.counts['steps'] += 1
-        self.monitor.tick(self.t_ns * 1e-9)  # simulation time: the loop's own time
-        self.wait_since_ns = self.steady.now().nanoseconds
+        self.monitor.tick(self.stepper.t_ns * 1e-9)  # simulation time: the loop's own time
         if self.wall_start_ns is None:
-            self.wall_start_ns = self.wait_since_ns
-        self.timed_out = False
-        self._publish_state(self.t_ns)
+            self.wall_start_ns = self.stepper.wait_since_ns
+        self._publish_state(self.stepper.t_ns)
 
     def _lockstep_watchdog(self) -> None:
         """While waiting: republish step k; report a wait longer than the timeout."""
-        now = self.steady.now().nanoseconds
-        if now - self.last_publish_wall_ns > 100_000_000:
-            self._publish_state(self.t_ns)
-        if not self.timed_out and now - self.wait_since_ns > self.config.lockstep_timeout * 1e9:
-            self.timed_out = True
+        republish, timed_out = self.stepper.poll(self.steady.now().nanoseconds)
+        if republish:
+            self._publish_state(self.stepper.t_ns)
+        if timed_out:
             self.counts['timeouts'] += 1
             self.get_logger().warning(
-                f'lockstep: no effort_command for t = {self.t_ns * 1e-9:.3f} s after '
+                f'lockstep: no effort_command for t = {self.stepper.t_ns * 1e-9:.3f} s after '
                 f'{self.config.lockstep_timeout:g} s; waiting')
 
     # Common ----------------------------------------------------------------------
-    def _brake(self) -> None:
-        if not self.braked:
-            self.braked = True
+    def _log_brake(self, event: BrakeEvent | None) -> None:
+        if event is BrakeEvent.ON:
             self.counts['brakes'] += 1
             self.get_logger().warning('no fresh effort_command: brake on')
+        elif event is BrakeEvent.OFF:
+            self.get_logger().info('effort_command received: brake off')
+
+    def _hold(self) -> None:
+        """The brake: the state is held, no effort is applied."""
         self.tau = np.zeros(self.anat.nq)
         self.state = PlantState(self.state.q, np.zeros(self.anat.nq))
 
-    def _release(self) -> None:
-        if self.braked:
-            self.braked = False
-            self.get_logger().info('effort_command received: brake off')
-
     def _publish_state(self, t_ns: int) -> None:
-        stamp = ns_to_stamp(t_ns)
+        stamp = Time(nanoseconds=t_ns).to_msg()
         if self.clock_pub is not None:
             self.clock_pub.publish(ClockMsg(clock=stamp))
-        q, v = self.plant.measure(self.state, self.rng)
+        if self.measured is None:
+            self.measured = self.plant.measure(self.state, self.rng)
+        q, v = self.measured
         zeros = [0.0] * len(self.locked_values)
+        effort = self.tau.tolist() + zeros
         self.state_pub.publish(JointState(
             header=Header(stamp=stamp), name=self.names,
             position=q.tolist() + self.locked_values, velocity=v.tolist() + zeros,
-            effort=self.tau.tolist() + zeros))
-        self.last_publish_wall_ns = self.steady.now().nanoseconds
+            effort=effort))
+        self.true_pub.publish(JointState(
+            header=Header(stamp=stamp), name=self.names,
+            position=self.state.q.tolist() + self.locked_values,
+            velocity=self.state.v.tolist() + zeros, effort=effort))
+        self.stepper.published(self.steady.now().nanoseconds)
 
     def _diagnose(self) -> None:
         report = self.monitor.report()
-        if self.timed_out:
-            level, message = b'\x01', 'lockstep: waiting for effort_command (timeout)'
+        if self.stepper.timed_out:
+            level, message = WARN, 'lockstep: waiting for effort_command (timeout)'
         elif self.braked:
-            level, message = b'\x01', 'braked: no fresh effort_command'
+            level, message = WARN, 'braked: no fresh effort_command'
         else:
-            level, message = b'\x00', f'{self.config.mode} simulation'
+            level, message = OK, f'{self.config.mode} simulation'
         age = ('none' if self.command_wall_ns is None else
                f'{(self.steady.now().nanoseconds - self.command_wall_ns) * 1e-6:.1f}')
-        publish_status(self, self.diagnostics_pub, report, level, message, {
+        self.diagnostics.publish(report, level, message, {
             'mode': self.config.mode,
-            'sim_time_s': f'{self.t_ns * 1e-9:.3f}',
+            'sim_time_s': f'{self.stepper.t_ns * 1e-9:.3f}',
             'real_time_factor': self._real_time_factor(),
             'command_age_ms': age,
             **{k: str(v) for k, v in self.counts.items()},
@@ -271,7 +199,7 @@ class MockPlantNode(Node):
         if self.wall_start_ns is None:
             return 'none'
         wall = (self.steady.now().nanoseconds - self.wall_start_ns) * 1e-9
-        return f'{self.t_ns * 1e-9 / wall:.3f}' if wall > 0.0 else 'none'
+        return f'{self.stepper.t_ns * 1e-9 / wall:.3f}' if wall > 0.0 else 'none'
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,8 +1,15 @@
 # The rectangle trajectory publisher (anat_rectangle_trajectory).
 # Defaults of every parameter; `ros2 run ... --ros-args --params-file` this file
 # (or a copy) to change them. Values marked read-only take effect at start-up.
+# Generated from the node's spec by `make params`; do not edit by hand.
 /**/anat_rectangle_trajectory:
   ros__parameters:
+    # robot model; '' = the URDF shipped in anat_description (read-only)
+    urdf_path: ""
+    # joints held fixed (read-only)
+    locked_joints: ["joint6", "joint7"]
+    # their values [rad or m] (read-only)
+    locked_positions: [0.0, 0.0]
     # rectangle center [m], base frame (read-only)
     center: [0.4, 0.05, 0.25]
     # first in-plane direction (width) (read-only)
@@ -33,9 +40,3 @@
     wait_for_subscribers: 1
     # refuse a rectangle the model cannot reach (read-only)
     check_reach: true
-    # robot model for the reach check; '' = shipped URDF (read-only)
-    urdf_path: ""
-    # joints held fixed (read-only)
-    locked_joints: ["joint6", "joint7"]
-    # their values [rad or m] (read-only)
-    locked_positions: [0.0, 0.0]

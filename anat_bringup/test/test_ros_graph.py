@@ -10,15 +10,26 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_helpers import experiment, new_domain_id, node_args, probe, ros_env, started
+import yaml
 
+from anat_bringup.graph import plan_graph
+from anat_bringup.simulation import run_offline, simulation_config
 from anat_description.model import load_model
 from anat_description.parameters import AnatParameters
 
+from ros_helpers import experiment, new_domain_id, node_args, probe, ros_env, started
+
+HERE = Path(__file__).resolve().parent
+DATA = HERE / 'data'
+SCENARIO = HERE.parent / 'config' / 'mismatch_and_sensors.yaml'
 JOINTS = ['joint1', 'joint2', 'joint3', 'joint4', 'joint5']
+TRUE_KEYS = ('max_abs_joint_error_true_rad', 'rms_joint_error_true_rad',
+             'max_workspace_error_true_m', 'rms_workspace_error_true_m')
 SAME_KEYS = ('joints', 'max_abs_joint_error_rad', 'rms_joint_error_rad',
              'max_workspace_error_m', 'rms_workspace_error_m', 'laps', 'mode', 'controller',
              'control_rate_hz', 'duration_s', 'ticks', 'expected_ticks')
+#: What the offline loop computes too (its mode is 'offline' and it has no tick count).
+OFFLINE_KEYS = tuple(k for k in SAME_KEYS if k not in ('mode', 'ticks', 'expected_ticks'))
 
 
 def short_lap(tmp_path: Path, name: str, lap: float, start_delay: float = 0.5,
@@ -48,29 +59,98 @@ def leftover_processes(marker: str) -> list[str]:
     return found
 
 
-def test_lockstep_tracks_like_offline_and_repeats(tmp_path):
-    """Lockstep: four processes track the default rectangle to 1e-3, the same when loaded.
+def close(a: dict, b: dict, keys: tuple[str, ...], rel: float) -> list[str]:
+    """The keys whose values differ by more than ``rel`` (numbers, lists of numbers)."""
+    differ = []
+    for key in keys:
+        x, y = a[key], b[key]
+        if isinstance(x, list) and x and isinstance(x[0], float):
+            same = x == pytest.approx(y, rel=rel, abs=1e-300)
+        elif isinstance(x, float):
+            same = x == pytest.approx(y, rel=rel, abs=1e-300)
+        else:
+            same = x == y
+        if not same:
+            differ.append(f'{key}: {x} != {y}')
+    return differ
 
-    The second run shares the machine with a process that keeps one core busy.
+
+def test_lockstep_tracks_as_before_the_split_and_as_offline(tmp_path):
+    """Lockstep over four processes: the metrics of before the package split, and offline's.
+
+    ``data/metrics_1lap_before_split.json`` is the run's metrics.json from before the
+    move (domain_id aside); the offline loop runs the same timeline in this process.
     """
     domain = new_domain_id()
-    first, m1 = experiment(tmp_path / 'run1', domain, '--mode', 'lockstep', '--laps', '1')
+    result, metrics = experiment(tmp_path / 'run', domain, '--mode', 'lockstep', '--laps', '1')
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert 'joint5' in result.stdout and '0.075' in result.stdout
+    assert metrics['mode'] == 'lockstep' and metrics['laps'] == 1 and metrics['joints'] == JOINTS
+    assert max(metrics['max_abs_joint_error_rad']) < 1e-3
+    assert metrics['ticks'] == metrics['expected_ticks']  # every control tick was seen
+    assert not leftover_processes(str(tmp_path / 'run'))  # it stopped what it started
+    before = json.loads((DATA / 'metrics_1lap_before_split.json').read_text())
+    assert set(before) - {'domain_id'} <= set(metrics)
+    assert not close(metrics, before, tuple(k for k in before if k != 'domain_id'), 1e-9)
+    # No sensor effects: the true state is the measured one.
+    assert metrics['max_abs_joint_error_true_rad'] == metrics['max_abs_joint_error_rad']
+    plan = plan_graph('lockstep', laps=1)
+    offline, _ = run_offline(plan.anat, simulation_config(plan))
+    assert not close(metrics, offline.to_dict(), OFFLINE_KEYS + TRUE_KEYS, 1e-12)
+
+
+def scenario_file(tmp_path: Path, lap: float) -> Path:
+    """The shipped mismatch-and-sensors scenario with a shorter lap."""
+    files = yaml.safe_load((SCENARIO).read_text())
+    files['/**/anat_rectangle_trajectory'] = {'ros__parameters': {'lap_duration': lap,
+                                                                  'start_delay': 0.5}}
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(yaml.safe_dump(files))
+    return path
+
+
+def test_lockstep_with_noise_repeats_exactly_and_agrees_with_offline(tmp_path):
+    """Seeded noise, quantization, a 20 % heavier plant: two lockstep runs are identical.
+
+    The second run shares the machine with a process that keeps one core busy; the
+    first gets its domain only from an exported ROS_DOMAIN_ID. The offline loop on the
+    same parameter file gives the same figures, measured and true.
+    """
+    domain = new_domain_id()
+    params = scenario_file(tmp_path, 3.0)
+    first, m1 = experiment(tmp_path / 'run1', domain, '--mode', 'lockstep', '--params',
+                           str(params), exported=True)
     assert first.returncode == 0, first.stdout + first.stderr
-    assert 'joint5' in first.stdout and '0.075' in first.stdout
-    assert m1['mode'] == 'lockstep' and m1['laps'] == 1 and m1['joints'] == JOINTS
-    assert max(m1['max_abs_joint_error_rad']) < 1e-3
-    assert m1['max_workspace_error_m'] < 1e-3
-    assert m1['ticks'] == m1['expected_ticks']  # every control tick was seen
-    assert not leftover_processes(str(tmp_path / 'run1'))  # it stopped what it started
+    assert m1['domain_id'] == domain and 'isolated' not in first.stderr
     hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'],
                            start_new_session=True)
     try:
-        second, m2 = experiment(tmp_path / 'run2', domain, '--mode', 'lockstep', '--laps', '1')
+        second, m2 = experiment(tmp_path / 'run2', domain, '--mode', 'lockstep', '--params',
+                                str(params))
     finally:
         hog.kill()
         hog.wait()
     assert second.returncode == 0, second.stdout + second.stderr
-    assert {k: m2[k] for k in SAME_KEYS} == {k: m1[k] for k in SAME_KEYS}
+    assert {k: m2[k] for k in SAME_KEYS + TRUE_KEYS} == {k: m1[k] for k in SAME_KEYS + TRUE_KEYS}
+    for m in (m1, m2):  # every tick recorded, measured and true, so the figures compare
+        assert m['ticks'] == m['expected_ticks'] == m['true_samples'], m
+    # Sensor effects: the measured error is not the true one; both within the paper's.
+    assert m1['max_abs_joint_error_rad'] != m1['max_abs_joint_error_true_rad']
+    assert max(m1['max_abs_joint_error_true_rad']) < 0.075
+    assert 'true state: max |e|' in first.stdout
+    plan = plan_graph('lockstep', params_file=params)
+    offline, _ = run_offline(plan.anat, simulation_config(plan))
+    assert not close(m1, offline.to_dict(), OFFLINE_KEYS + TRUE_KEYS, 1e-9)
+
+
+def test_exported_domain_id_is_checked(tmp_path):
+    """An exported ROS_DOMAIN_ID that Fast DDS cannot use is refused before any start."""
+    env = {**ros_env(new_domain_id()), 'ROS_DOMAIN_ID': '300'}
+    result = subprocess.run([sys.executable, '-m', 'anat_bringup.experiment_cli', '--out',
+                             str(tmp_path / 'run')], capture_output=True, text=True,
+                            timeout=60, env=env)
+    assert result.returncode == 2, result.stderr
+    assert 'ROS_DOMAIN_ID = 300 must be in [0, 232]' in result.stderr
 
 
 def test_realtime_runs_at_its_rate_and_tracks(tmp_path):
@@ -145,6 +225,7 @@ def test_every_topic_carries_what_it_says(tmp_path):
     assert types['/effort_command'] == 'sensor_msgs/msg/JointState'
     assert types['/tool_position'] == 'geometry_msgs/msg/PointStamped'
     assert types['/anat_controller/tracking_error'] == 'sensor_msgs/msg/JointState'
+    assert types['/anat_mock_plant/true_joint_states'] == 'sensor_msgs/msg/JointState'
     assert types['/diagnostics'] == 'diagnostic_msgs/msg/DiagnosticArray'
     assert types['/clock'] == 'rosgraph_msgs/msg/Clock'
     for topic in ('workspace_reference', 'workspace_path', 'joint_reference', 'joint_states',
@@ -324,7 +405,6 @@ def test_node_death_is_reported(tmp_path):
                                  timeout=120.0)
     assert result.returncode != 0 and not metrics
     assert 'anat_controller' in result.stderr and 'kp[4] = -20.0 must be > 0' in result.stderr
-
 
 
 def test_lockstep_plant_waits_for_commands_and_reports_the_timeout(tmp_path):

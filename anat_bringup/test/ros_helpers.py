@@ -86,11 +86,15 @@ def run(args: Sequence[str], domain_id: int, timeout: float) -> subprocess.Compl
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
-def experiment(out: Path, domain_id: int, *options: str, timeout: float = 240.0
-               ) -> tuple[subprocess.CompletedProcess, dict]:
-    """Run ``anat_experiment`` and return its result and its metrics.json."""
-    result = run(['-m', 'anat_control.experiment_cli', '--out', str(out), '--domain-id',
-                  str(domain_id), *options], domain_id, timeout)
+def experiment(out: Path, domain_id: int, *options: str, timeout: float = 240.0,
+               exported: bool = False) -> tuple[subprocess.CompletedProcess, dict]:
+    """Run ``anat_experiment`` and return its result and its metrics.json.
+
+    The domain goes as ``--domain-id``, or with ``exported`` only as ROS_DOMAIN_ID.
+    """
+    domain = [] if exported else ['--domain-id', str(domain_id)]
+    result = run(['-m', 'anat_bringup.experiment_cli', '--out', str(out), *domain, *options],
+                 domain_id, timeout)
     path = out / 'metrics.json'
     metrics = json.loads(path.read_text()) if path.exists() else {}
     return result, metrics

@@ -18,7 +18,6 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,112 +26,68 @@ import rclpy
 import yaml
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path as PathMsg
+from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from anat_control.ik import ClikIntegrator
-from anat_control.ik_node import IK_SPECS, ik_config
-from anat_control.metrics import ErrorAccumulator, Metrics, format_table
+from anat_bringup.graph import MODES, NODES, TRAJECTORY, GraphPlan, plan_graph
+from anat_bringup.metrics import ErrorAccumulator, Metrics, format_table
 from anat_description.errors import AnatError, ConfigError
-from anat_description.node_utils import (
-    LATCHED_QOS,
-    MODEL_SPECS,
-    duration_to_ns,
-    model_from_parameters,
-    reliable_qos,
-    stamp_to_ns,
-)
-from anat_description.param_files import node_parameters, read_parameter_file
-from anat_trajectory.rectangle import Rectangle, rectangle_config
-from anat_trajectory.trajectory_node import SPECS as TRAJECTORY_SPECS
+from anat_description.model import AnatModel
+from anat_ros_util.qos import LATCHED_QOS, reliable_qos
 
-MODES = ('lockstep', 'realtime')
 #: The recorder's queues hold a whole run's bursts; the latched one also the history.
 DEEP_RECORD_QOS = reliable_qos(20000)
 DEEP_REFERENCE_QOS = reliable_qos(20000, latched=True)
-#: (node name, module) in start order; the trajectory comes last, once the loop is up.
-NODES = (
-    ('anat_mock_plant', 'anat_hw_bridge.mock_plant_node'),
-    ('anat_controller', 'anat_control.controller_node'),
-    ('anat_ik', 'anat_control.ik_node'),
-    ('anat_rectangle_trajectory', 'anat_trajectory.trajectory_node'),
-)
+#: ROS_DOMAIN_ID values that Fast DDS accepts.
+DOMAIN_IDS = range(0, 233)
 
 
-@dataclass
-class Plan:
-    """What the run will do, computed before any process starts."""
+class Series:
+    """Samples of a vector signal by stamp [ns], interpolated linearly between them."""
 
-    mode: str
-    rate: float  # [Hz]
-    laps: int
-    namespace: str
-    user_params: Path | None
-    generated: dict[str, dict[str, Any]] = field(default_factory=dict)
-    joints: tuple[str, ...] = ()
-    controller: str = 'hierarchical'
-    motion_s: float = 0.0  # [s] planned hold + laps, in the run's time
+    def __init__(self) -> None:
+        """Start empty."""
+        self.times: list[int] = []
+        self.values: dict[int, np.ndarray] = {}
 
+    def add(self, t_ns: int, value: np.ndarray) -> None:
+        """Add (or replace) the sample at ``t_ns``."""
+        if t_ns not in self.values:
+            if self.times and t_ns < self.times[-1]:
+                bisect.insort(self.times, t_ns)
+            else:
+                self.times.append(t_ns)
+        self.values[t_ns] = value
 
-def plan_run(args: argparse.Namespace) -> Plan:
-    """Validate the options, read the user's parameters, and compute the start state."""
-    if args.mode not in MODES:
-        raise ConfigError(f'--mode {args.mode!r} must be one of {list(MODES)}')
-    files = read_parameter_file(args.params) if args.params is not None else {}
-    ns = '/' + args.namespace.strip('/') if args.namespace.strip('/') else ''
-    traj = node_parameters(files, 'anat_rectangle_trajectory', ns)
-    laps = int(args.laps if args.laps is not None else traj.get('laps', 1))
-    rate = float(args.rate if args.rate is not None else
-                 node_parameters(files, 'anat_controller', ns).get('rate', 1000.0))
-    if laps < 1:
-        raise ConfigError(f'--laps {laps} must be >= 1')
-    if not 1.0 <= rate <= 10000.0:
-        raise ConfigError(f'--rate {rate} must be within [1, 10000] Hz')
-    # The plant's model, as the nodes will load it (its own entry wins over the
-    # trajectory's); the start configuration is solved on it.
-    model_values = {name: default for name, (default, _) in MODEL_SPECS.items()}
-    for entry in (traj, node_parameters(files, 'anat_mock_plant', ns)):
-        model_values.update({k: v for k, v in entry.items() if k in MODEL_SPECS})
-    anat = model_from_parameters(model_values)
-    rect = Rectangle(rectangle_config({**traj, 'laps': laps}))
-    rect.check_reachable(anat.workspace())
-    ik_values = {name: default for name, (default, _) in IK_SPECS.items()}
-    ik_values.update(node_parameters(files, 'anat_ik', ns))
-    start = rect.sample(rect.config.t_start)
-    q0 = ClikIntegrator(anat, ik_config(ik_values)).start(start.x, start.x_dot,
-                                                        start.x_ddot).q
-    sim_time = args.mode == 'lockstep'
-    plant: dict[str, Any] = {'mode': args.mode, 'rate': rate, 'use_sim_time': False}
-    if 'initial_positions' not in node_parameters(files, 'anat_mock_plant', ns):
-        plant['initial_positions'] = [float(q) for q in q0]
-    generated = {
-        '/**/anat_mock_plant': {'ros__parameters': plant},
-        '/**/anat_controller': {'ros__parameters': {'mode': args.mode, 'rate': rate,
-                                                    'use_sim_time': sim_time}},
-        '/**/anat_ik': {'ros__parameters': {'use_sim_time': sim_time}},
-        # The IK and this command's recorder: the motion waits for both to listen.
-        '/**/anat_rectangle_trajectory': {'ros__parameters': {
-            'laps': laps, 'rate': rate, 'use_sim_time': sim_time,
-            'wait_for_subscribers': 2}},
-    }
-    controller = str(node_parameters(files, 'anat_controller', ns).get('controller',
-                                                                      'hierarchical'))
-    start_delay = float(traj.get('start_delay', TRAJECTORY_SPECS['start_delay'][0]))
-    return Plan(args.mode, rate, laps, ns, args.params, generated, anat.joint_names,
-                controller, start_delay + rect.duration)
+    def at(self, t_ns: int) -> np.ndarray | None:
+        """The signal at ``t_ns``, or None outside the samples."""
+        times = self.times
+        i = bisect.bisect_left(times, t_ns)
+        if i < len(times) and times[i] == t_ns:
+            return self.values[t_ns]
+        if i == 0 or i == len(times):
+            return None
+        t0, t1 = times[i - 1], times[i]
+        w = (t_ns - t0) / (t1 - t0)
+        return self.values[t0] + w * (self.values[t1] - self.values[t0])
 
 
 class Recorder(Node):
-    """Collects the tracking error, the tool position and the planned timeline."""
+    """Collects the tracking error, the tool position, the references and the true state."""
 
-    def __init__(self, namespace: str) -> None:
+    def __init__(self, namespace: str, anat: AnatModel) -> None:
         """Subscribe to the robot's topics under ``namespace``."""
         super().__init__('anat_experiment_recorder', namespace=namespace or '/')
-        self.errors: dict[int, np.ndarray] = {}  # stamp ns -> q_d - q
+        self.anat = anat
+        self.fk_data = anat.model.createData()
+        self.errors: dict[int, np.ndarray] = {}  # stamp ns -> q_d - q (measured)
         self.tool: dict[int, np.ndarray] = {}  # stamp ns -> measured tool position
-        self.desired_t: list[int] = []
-        self.desired_x: dict[int, np.ndarray] = {}
+        self.true_q: dict[int, np.ndarray] = {}  # stamp ns -> the plant's true q
+        self.desired_x = Series()
+        self.desired_q = Series()
         self.t_begin: int | None = None
         self.t_end: int | None = None
         self.newest_error = -1  # [ns] newest stamp seen, so finished() is O(1)
@@ -141,77 +96,87 @@ class Recorder(Node):
             JointState, 'anat_controller/tracking_error', self._on_error, DEEP_RECORD_QOS)
         self.tool_sub = self.create_subscription(PointStamped, 'tool_position', self._on_tool,
                                                  DEEP_RECORD_QOS)
+        self.create_subscription(JointState, 'anat_mock_plant/true_joint_states',
+                                 self._on_true_state, DEEP_RECORD_QOS)
         self.create_subscription(MultiDOFJointTrajectory, 'workspace_reference',
-                                 self._on_reference, DEEP_REFERENCE_QOS)
+                                 self._on_workspace_reference, DEEP_REFERENCE_QOS)
+        self.create_subscription(JointTrajectory, 'joint_reference', self._on_joint_reference,
+                                 DEEP_REFERENCE_QOS)
         self.create_subscription(PathMsg, 'workspace_path', self._on_path, LATCHED_QOS)
 
     def _on_error(self, msg: JointState) -> None:
-        t = stamp_to_ns(msg.header.stamp)
+        t = Time.from_msg(msg.header.stamp).nanoseconds
         self.errors[t] = np.asarray(msg.position, dtype=float)
         self.newest_error = max(self.newest_error, t)
 
     def _on_tool(self, msg: PointStamped) -> None:
         p = msg.point
-        t = stamp_to_ns(msg.header.stamp)
+        t = Time.from_msg(msg.header.stamp).nanoseconds
         self.tool[t] = np.array([p.x, p.y, p.z])
         self.newest_tool = max(self.newest_tool, t)
 
-    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        base = stamp_to_ns(msg.header.stamp)
+    def _on_true_state(self, msg: JointState) -> None:
+        self.true_q[Time.from_msg(msg.header.stamp).nanoseconds] = self.anat.reorder(
+            list(msg.name), np.asarray(msg.position, dtype=float))
+
+    def _on_workspace_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        base = Time.from_msg(msg.header.stamp).nanoseconds
         for point in msg.points:
-            t = base + duration_to_ns(point.time_from_start)
-            if t not in self.desired_x:
-                if self.desired_t and t < self.desired_t[-1]:
-                    bisect.insort(self.desired_t, t)
-                else:
-                    self.desired_t.append(t)
             p = point.transforms[0].translation
-            self.desired_x[t] = np.array([p.x, p.y, p.z])
+            self.desired_x.add(base + Duration.from_msg(point.time_from_start).nanoseconds,
+                               np.array([p.x, p.y, p.z]))
+
+    def _on_joint_reference(self, msg: JointTrajectory) -> None:
+        base = Time.from_msg(msg.header.stamp).nanoseconds
+        names = list(msg.joint_names)
+        for point in msg.points:
+            self.desired_q.add(base + Duration.from_msg(point.time_from_start).nanoseconds,
+                               self.anat.reorder(names, np.asarray(point.positions, float)))
 
     def _on_path(self, msg: PathMsg) -> None:
         if msg.poses:
-            self.t_begin = stamp_to_ns(msg.header.stamp)
-            self.t_end = stamp_to_ns(msg.poses[-1].header.stamp)
+            self.t_begin = Time.from_msg(msg.header.stamp).nanoseconds
+            self.t_end = Time.from_msg(msg.poses[-1].header.stamp).nanoseconds
 
     def finished(self) -> bool:
         """True once the controller has reported a tick at or after the end of the run."""
         return (self.t_end is not None and self.newest_error >= self.t_end
                 and self.newest_tool >= self.t_end)
 
-    def desired_at(self, t_ns: int) -> np.ndarray | None:
-        """x_d at ``t_ns`` [m], interpolated between the published points."""
-        times = self.desired_t
-        i = bisect.bisect_left(times, t_ns)
-        if i < len(times) and times[i] == t_ns:
-            return self.desired_x[t_ns]
-        if i == 0 or i == len(times):
-            return None
-        t0, t1 = times[i - 1], times[i]
-        w = (t_ns - t0) / (t1 - t0)
-        return self.desired_x[t0] + w * (self.desired_x[t1] - self.desired_x[t0])
-
-    def metrics(self, plan: Plan) -> tuple[Metrics, dict[str, Any]]:
-        """Summarise the ticks within [begin, end] of the planned motion."""
+    def metrics(self, plan: GraphPlan) -> tuple[Metrics, dict[str, Any]]:
+        """Summarise the samples within [begin, end] of the planned motion."""
         if self.t_begin is None or self.t_end is None:
             raise AnatError('no workspace_path was received: the run has no timeline')
+        begin, end = self.t_begin, self.t_end
         accumulator = ErrorAccumulator(plan.joints)
-        ticks = sorted(t for t in self.errors if self.t_begin <= t <= self.t_end)
+        ticks = sorted(t for t in self.errors if begin <= t <= end)
         for t in ticks:
             accumulator.add_joint(self.errors[t])
-        samples = sorted(t for t in self.tool if self.t_begin <= t <= self.t_end)
+        samples = sorted(t for t in self.tool if begin <= t <= end)
         unmatched = 0
         for t in samples:
-            x_d = self.desired_at(t)
+            x_d = self.desired_x.at(t)
             if x_d is None:
                 unmatched += 1
                 continue
             accumulator.add_workspace(float(np.linalg.norm(x_d - self.tool[t])))
-        duration = (self.t_end - self.t_begin) * 1e-9
+        true_samples = 0
+        for t in sorted(t for t in self.true_q if begin <= t <= end):
+            q_d, x_d = self.desired_q.at(t), self.desired_x.at(t)
+            if q_d is None or x_d is None:
+                continue
+            true_samples += 1
+            q = self.true_q[t]
+            accumulator.add_true_joint(q_d - q)
+            accumulator.add_true_workspace(float(np.linalg.norm(
+                x_d - self.anat.tool_position(self.fk_data, q))))
+        duration = (end - begin) * 1e-9
         expected = int(round(duration * plan.rate)) + 1
         metrics = accumulator.metrics(laps=plan.laps, mode=plan.mode, controller=plan.controller,
                                       control_rate_hz=plan.rate, duration_s=duration)
         extra = {'ticks': len(ticks), 'expected_ticks': expected,
-                 'tool_samples': len(samples) - unmatched}
+                 'tool_samples': len(samples) - unmatched, 'true_samples': true_samples,
+                 'reference_points': len(self.desired_q.times)}
         return metrics, extra
 
 
@@ -260,35 +225,64 @@ class Processes:
                     pass
 
 
+def choose_domain_id(requested: int | None, environ: dict[str, str]) -> tuple[int, bool]:
+    """The run's ROS_DOMAIN_ID and whether it was picked here.
+
+    ``--domain-id`` wins, then an exported ROS_DOMAIN_ID (so a user can echo the run
+    from another terminal); only when neither is set is an isolated one picked.
+    """
+    if requested is not None:
+        domain, source = requested, '--domain-id'
+    elif environ.get('ROS_DOMAIN_ID', '').strip():
+        text = environ['ROS_DOMAIN_ID'].strip()
+        try:
+            domain = int(text)
+        except ValueError:
+            raise ConfigError(f'ROS_DOMAIN_ID = {text!r} must be an integer in '
+                              f'[{DOMAIN_IDS.start}, {DOMAIN_IDS.stop - 1}]') from None
+        source = 'ROS_DOMAIN_ID'
+    else:
+        return 10 + os.getpid() % 90, True
+    if domain not in DOMAIN_IDS:
+        raise ConfigError(f'{source} = {domain} must be in '
+                          f'[{DOMAIN_IDS.start}, {DOMAIN_IDS.stop - 1}]')
+    return domain, False
+
+
 def run(args: argparse.Namespace) -> int:
     """Plan, start, record, stop, report. Returns the process exit code."""
-    plan = plan_run(args)
+    # The trajectory waits for the IK and for this command's recorder.
+    plan = plan_graph(args.mode, rate=args.rate, laps=args.laps, namespace=args.namespace,
+                      params_file=args.params, recorders=1)
+    domain, picked = choose_domain_id(args.domain_id, dict(os.environ))
+    if picked:
+        print(f'anat_experiment: no ROS_DOMAIN_ID set; the run uses the isolated domain '
+              f'{domain} (export ROS_DOMAIN_ID={domain} to echo it)', file=sys.stderr)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     generated = out / 'generated_params.yaml'
-    generated.write_text(yaml.safe_dump(plan.generated, sort_keys=False), encoding='utf-8')
-    domain = args.domain_id if args.domain_id is not None else 10 + os.getpid() % 90
+    generated.write_text(yaml.safe_dump(plan.parameter_file(), sort_keys=False),
+                         encoding='utf-8')
     env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
            'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
     ros_args = ['-r', f'__ns:={plan.namespace or "/"}']
-    if plan.namespace and plan.mode == 'lockstep':
-        # Each simulated robot keeps its own clock, so several lockstep runs share a domain.
-        ros_args += ['-r', f'/clock:={plan.namespace}/clock']
-    if plan.user_params is not None:
-        ros_args += ['--params-file', str(plan.user_params)]
+    for source, target in plan.remappings():
+        ros_args += ['-r', f'{source}:={target}']
+    if plan.params_file is not None:
+        ros_args += ['--params-file', str(plan.params_file)]
     ros_args += ['--params-file', str(generated)]
     processes = Processes(out, env)
     rclpy.init(args=[])
-    recorder = Recorder(plan.namespace)
+    recorder = Recorder(plan.namespace, plan.anat)
     try:
         failure = None
-        for name, module in NODES:
-            if name == 'anat_rectangle_trajectory':
+        for node in NODES:
+            if node.name == TRAJECTORY:
                 failure = _wait_for_loop(recorder, processes, plan, args.startup_timeout)
                 if failure is not None:
                     break
-            processes.start(name, module, ros_args)
+            processes.start(node.name, node.module, ros_args)
         if failure is None:
             failure = _record(recorder, processes, args.timeout, plan)
         if failure is not None:
@@ -311,7 +305,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _wait_for_loop(recorder: Recorder, processes: Processes, plan: Plan,
+def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
                    timeout: float) -> str | None:
     """Wait until plant, controller and IK are up and the recorder hears the controller.
 
@@ -345,7 +339,7 @@ def _death(processes: Processes) -> str | None:
 
 
 def _record(recorder: Recorder, processes: Processes, timeout: float | None,
-            plan: Plan) -> str | None:
+            plan: GraphPlan) -> str | None:
     """Spin until the run is over; return a failure message, or None."""
     limit = timeout if timeout is not None else 60.0 + 10.0 * plan.motion_s
     deadline = time.monotonic() + limit
@@ -372,7 +366,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         '(default: the parameter file, else 1000)')
     parser.add_argument('--namespace', default='', help='namespace of the robot')
     parser.add_argument('--domain-id', type=int, default=None,
-                        help='ROS_DOMAIN_ID for the run (default: from the process id)')
+                        help='ROS_DOMAIN_ID for the run (default: the exported '
+                        'ROS_DOMAIN_ID, else an isolated one, printed)')
     parser.add_argument('--timeout', type=float, default=None,
                         help='wall-clock limit of the run [s]')
     parser.add_argument('--startup-timeout', type=float, default=60.0,

@@ -4,18 +4,26 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from anat_control.metrics import PAPER_MAX_JOINT_ERROR
-from anat_control.simulation import SimulationConfig, main, run_offline
+from anat_bringup.metrics import PAPER_MAX_JOINT_ERROR
+from anat_bringup.simulation import SimulationConfig, main, run_offline
+from anat_description.model import AnatModel, load_model
 from anat_hw_bridge.plant import PlantConfig
 
 
 @pytest.fixture(scope='module')
+def anat() -> AnatModel:
+    """The experiment's model: joints 6 and 7 locked at 0, five active joints."""
+    return load_model()
+
+
+@pytest.fixture(scope='module')
 def nominal(anat):
-    """One lap of the default rectangle with the plant equal to the model."""
+    """One lap of the default rectangle (after a 1 s hold), the plant equal to the model."""
     return run_offline(anat)
 
 
@@ -36,9 +44,11 @@ def test_heavier_plant_stays_within_the_papers_bound(anat):
 
 
 def test_trace_is_the_whole_lap(nominal):
-    """The trace covers the lap tick by tick and ends back at the start corner."""
+    """The trace covers the hold and the lap tick by tick and ends at the start corner."""
     metrics, trace = nominal
-    assert trace.t[-1] == pytest.approx(metrics.duration_s)
+    assert trace.t[0] == 0.0 and trace.t[-1] == pytest.approx(metrics.duration_s)
+    assert metrics.duration_s == pytest.approx(9.0)
+    assert np.all(trace.x_d[:1001] == trace.x_d[0])  # the hold at the start corner
     np.testing.assert_allclose(np.diff(trace.t), 1e-3)
     np.testing.assert_allclose(trace.x_d[-1], trace.x_d[0], atol=1e-12)
     np.testing.assert_allclose(trace.x[-1], trace.x_d[-1], atol=1e-3)
@@ -77,4 +87,22 @@ def test_command_prints_table_and_writes_metrics(tmp_path, capsys):
 def test_command_refuses_bad_input(capsys):
     """A bad option value exits non-zero with the field's name, not a traceback."""
     assert main(['--mass-scale', '-1']) == 2
-    assert 'mass_scale = -1.0 must be > 0' in capsys.readouterr().err
+    assert 'mass_scale = -1.0 must be within [0.01, 100]' in capsys.readouterr().err
+
+
+def test_command_takes_the_experiments_parameter_file(capsys):
+    """--params: the shipped mismatch-and-sensors scenario, measured and true figures."""
+    scenario = Path(__file__).resolve().parents[1] / 'config' / 'mismatch_and_sensors.yaml'
+    assert main(['--params', str(scenario), '--rate', '250']) == 0
+    printed = capsys.readouterr().out
+    assert '250 Hz' in printed and 'true state: max |e|' in printed
+
+
+def test_sensor_effects_separate_measured_and_true_errors(anat):
+    """With quantization and noise, measured and true errors differ; without, they agree."""
+    plant = PlantConfig(encoder_resolution=(1e-4,) * 5, position_noise=1e-5)
+    noisy, _ = run_offline(anat, SimulationConfig(plant=plant, seed=3))
+    assert noisy.max_abs_joint_error_rad != noisy.max_abs_joint_error_true_rad
+    assert max(noisy.max_abs_joint_error_rad) > 4e-5  # at least the quantization step / 2
+    clean, _ = run_offline(anat)
+    assert clean.max_abs_joint_error_rad == clean.max_abs_joint_error_true_rad

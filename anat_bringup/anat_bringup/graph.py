@@ -1,0 +1,176 @@
+"""The ANAT graph, defined once: which nodes, from which packages, with which parameters.
+
+``anat_experiment``, the launch file and ``anat_offline_sim`` all start from
+:func:`plan_graph`: it reads the user's parameter file as the nodes will (``/**``,
+``/**/<node>``, ``/<ns>/<node>``), adds what the graph itself sets (mode, rate,
+``use_sim_time``, the laps), and solves the plant's start configuration: the IK's start
+solution for the rectangle's start corner, so that the tool begins on the path. Pure:
+no rclpy, no launch; each user turns the plan into processes, launch actions or an
+offline loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from anat_control.controller_params import CONTROLLER_SPEC
+from anat_control.ik import ClikIntegrator
+from anat_control.ik_params import IK_SPEC
+from anat_description.errors import ConfigError
+from anat_description.model import AnatModel
+from anat_hw_bridge.mock_plant_params import MOCK_PLANT_SPEC
+from anat_ros_util.model_params import model_from_values
+from anat_ros_util.param_files import node_parameters, read_parameter_file
+from anat_ros_util.params import NodeSpec
+from anat_trajectory.rectangle import Rectangle
+from anat_trajectory.trajectory_params import TRAJECTORY_SPEC
+
+#: 'lockstep': the plant owns the simulation time (/clock); 'realtime': the wall clock.
+MODES = ('lockstep', 'realtime')
+
+
+@dataclass(frozen=True)
+class GraphNode:
+    """One node of the graph: its name, package, executable, module and parameter spec."""
+
+    name: str
+    package: str
+    executable: str
+    module: str
+    spec: NodeSpec[Any]
+
+
+#: In start order: the loop first, the trajectory last (its timeline starts the motion).
+NODES: tuple[GraphNode, ...] = (
+    GraphNode('anat_mock_plant', 'anat_hw_bridge', 'anat_mock_plant',
+              'anat_hw_bridge.mock_plant_node', MOCK_PLANT_SPEC),
+    GraphNode('anat_controller', 'anat_control', 'anat_controller',
+              'anat_control.controller_node', CONTROLLER_SPEC),
+    GraphNode('anat_ik', 'anat_control', 'anat_ik', 'anat_control.ik_node', IK_SPEC),
+    GraphNode('anat_rectangle_trajectory', 'anat_trajectory', 'anat_rectangle_trajectory',
+              'anat_trajectory.trajectory_node', TRAJECTORY_SPEC),
+)
+PLANT, CONTROLLER, IK, TRAJECTORY = (n.name for n in NODES)
+
+
+@dataclass(frozen=True)
+class GraphPlan:
+    """A planned run of the graph.
+
+    ``overrides`` are the parameters the graph sets per node (on top of the user's
+    file); ``values`` every parameter as each node will hold it. ``motion_s`` [s] is
+    the planned hold plus laps; ``q_start`` [m, rad] the plant's start configuration.
+    """
+
+    mode: str
+    rate: float  # [Hz]
+    laps: int
+    namespace: str
+    params_file: Path | None
+    anat: AnatModel
+    overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
+    values: dict[str, dict[str, Any]] = field(default_factory=dict)
+    motion_s: float = 0.0
+    q_start: tuple[float, ...] = ()
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """Active joint names in q order."""
+        return self.anat.joint_names
+
+    @property
+    def controller(self) -> str:
+        """The torque law the controller runs."""
+        return str(self.values[CONTROLLER]['controller'])
+
+    def config(self, node: str) -> Any:
+        """The validated config ``node`` will build from its values."""
+        spec = next(n.spec for n in NODES if n.name == node)
+        return spec.config(self.values[node])
+
+    def parameter_file(self) -> dict[str, Any]:
+        """The graph's own settings as a ROS parameters file (applied after the user's)."""
+        return {f'/**/{name}': {'ros__parameters': params}
+                for name, params in self.overrides.items()}
+
+    def remappings(self) -> list[tuple[str, str]]:
+        """Each simulated robot keeps its own clock, so lockstep runs can share a domain."""
+        if self.namespace and self.mode == 'lockstep':
+            return [('/clock', f'{self.namespace}/clock')]
+        return []
+
+    def launch_entries(self, shipped_config: Callable[[str, str], str]) -> list[dict[str, Any]]:
+        """Keyword arguments of one ``launch_ros.actions.Node`` per node, in start order.
+
+        ``shipped_config(package, node)`` gives the path of a node's installed config
+        YAML; the user's file and then the graph's settings override it.
+        """
+        entries = []
+        for node in NODES:
+            parameters: list[Any] = [shipped_config(node.package, node.name)]
+            if self.params_file is not None:
+                parameters.append(str(self.params_file))
+            parameters.append(dict(self.overrides[node.name]))
+            entries.append({'package': node.package, 'executable': node.executable,
+                            'name': node.name, 'namespace': self.namespace,
+                            'parameters': parameters, 'remappings': self.remappings()})
+        return entries
+
+
+def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int | None = None,
+               namespace: str = '', params_file: str | Path | None = None,
+               recorders: int = 0,
+               extra: Mapping[str, Mapping[str, Any]] | None = None) -> GraphPlan:
+    """Validate the choices, read the user's parameters, and solve the start state.
+
+    ``rate`` [Hz] and ``laps`` default to the parameter file's (controller rate,
+    trajectory laps), else the nodes' defaults. ``recorders`` is the number of
+    listeners besides the IK that the trajectory waits for before its timeline starts;
+    ``extra`` maps node names to parameters that override the file's (command options).
+    Raises ConfigError (or UnreachableTarget) with the reason.
+    """
+    if mode not in MODES:
+        raise ConfigError(f'mode {mode!r} must be one of {list(MODES)}')
+    path = Path(params_file) if params_file is not None else None
+    files = read_parameter_file(path) if path is not None else {}
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    user = {node.name: {**node_parameters(files, node.name, ns),
+                        **(extra or {}).get(node.name, {})} for node in NODES}
+    rate = float(rate if rate is not None else
+                 CONTROLLER_SPEC.resolve(user[CONTROLLER])['rate'])
+    laps = int(laps if laps is not None else TRAJECTORY_SPEC.resolve(user[TRAJECTORY])['laps'])
+    if laps < 1:
+        raise ConfigError(f'laps = {laps} must be >= 1')
+    if not 1.0 <= rate <= 10000.0:
+        raise ConfigError(f'rate = {rate} must be within [1, 10000] Hz')
+    sim_time = mode == 'lockstep'
+    overrides: dict[str, dict[str, Any]] = {
+        PLANT: {'mode': mode, 'rate': rate, 'use_sim_time': False},
+        CONTROLLER: {'mode': mode, 'rate': rate, 'use_sim_time': sim_time},
+        IK: {'use_sim_time': sim_time},
+        TRAJECTORY: {'laps': laps, 'rate': rate, 'use_sim_time': sim_time,
+                     'wait_for_subscribers': 1 + recorders},
+    }
+    values = {node.name: node.spec.resolve({**user[node.name], **overrides[node.name]})
+              for node in NODES}
+    # The start configuration is solved on the plant's model, as the nodes load it.
+    anat = model_from_values(values[PLANT])
+    trajectory = TRAJECTORY_SPEC.build(values[TRAJECTORY])
+    rectangle = Rectangle(trajectory.rectangle)
+    if trajectory.check_reach:
+        rectangle.check_reachable(anat.workspace())
+    if 'initial_positions' in user[PLANT]:
+        q_start = tuple(MOCK_PLANT_SPEC.build(values[PLANT]).start_state(anat).tolist())
+    else:
+        ik = IK_SPEC.build(values[IK]).for_joints(anat.nq)
+        start = rectangle.sample(0.0)
+        q = ClikIntegrator(anat, ik.ik).start(start.x, start.x_dot, start.x_ddot).q
+        q_start = tuple(float(v) for v in q)
+        overrides[PLANT]['initial_positions'] = list(q_start)
+        values[PLANT]['initial_positions'] = list(q_start)
+    return GraphPlan(mode, rate, laps, ns, path, anat, overrides, values,
+                     trajectory.rectangle.t_start + rectangle.duration, q_start)
+

@@ -1,0 +1,52 @@
+"""The simulated rectangle experiment as a ROS 2 launch graph (real Jazzy installs).
+
+    ros2 launch anat_bringup anat_experiment.launch.py mode:=lockstep namespace:=anat1
+
+The same graph as ``anat_experiment``, from the same definition
+(:func:`anat_bringup.graph.plan_graph`): the same four nodes, each with its package's
+config/ YAML, then ``params_file`` if given, then the graph's settings, among them the
+solved start configuration of the mock plant (the tool on the rectangle's start corner).
+In lockstep the mock plant publishes /clock and the other nodes use it.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from anat_bringup.graph import plan_graph
+
+
+def _shipped_config(package: str, node: str) -> str:
+    """The installed config/ YAML of ``node``."""
+    return os.path.join(get_package_share_directory(package), 'config', f'{node}.yaml')
+
+
+def _nodes(context, *args, **kwargs):
+    """The graph's nodes, with the launch arguments resolved."""
+    params_file = LaunchConfiguration('params_file').perform(context)
+    laps = LaunchConfiguration('laps').perform(context)
+    plan = plan_graph(LaunchConfiguration('mode').perform(context),
+                      rate=float(LaunchConfiguration('rate').perform(context)),
+                      laps=int(laps) if laps else None,
+                      namespace=LaunchConfiguration('namespace').perform(context),
+                      params_file=params_file or None)
+    return [Node(**entry) for entry in plan.launch_entries(_shipped_config)]
+
+
+def generate_launch_description():
+    """Declare the arguments and the graph."""
+    return LaunchDescription([
+        DeclareLaunchArgument('mode', default_value='realtime',
+                              description="'realtime' or 'lockstep'"),
+        DeclareLaunchArgument('rate', default_value='1000.0', description='control rate [Hz]'),
+        DeclareLaunchArgument('namespace', default_value='', description='robot namespace'),
+        DeclareLaunchArgument('laps', default_value='',
+                              description="laps of the rectangle ('' = the parameters')"),
+        DeclareLaunchArgument('params_file', default_value='',
+                              description='ROS parameters YAML applied to the nodes'),
+        OpaqueFunction(function=_nodes),
+    ])

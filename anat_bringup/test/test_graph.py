@@ -1,0 +1,177 @@
+"""The graph defined once: the plan, the launch file and anat_experiment's choices."""
+
+from __future__ import annotations
+
+import sys
+import types
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from anat_bringup.experiment_cli import choose_domain_id
+from anat_bringup.graph import CONTROLLER, NODES, PLANT, TRAJECTORY, plan_graph
+from anat_control.ik import ClikIntegrator
+from anat_description.errors import ConfigError, UnreachableTarget
+from anat_description.model import AnatModel, load_model
+from anat_trajectory.rectangle import Rectangle
+
+LAUNCH = Path(__file__).resolve().parents[1] / 'launch' / 'anat_experiment.launch.py'
+#: A rectangle outside the conservative reach check, whose start corner is reachable.
+WIDE = {'center': [0.58, 0.05, 0.25]}
+
+
+@pytest.fixture(scope='module')
+def anat() -> AnatModel:
+    """The experiment's model: joints 6 and 7 locked at 0, five active joints."""
+    return load_model()
+
+
+def params_file(tmp_path: Path, trajectory: dict, **nodes: dict) -> Path:
+    """A ROS parameters file with the trajectory's and other nodes' parameters."""
+    data = {'/**/anat_rectangle_trajectory': {'ros__parameters': trajectory}}
+    data.update({f'/**/{name}': {'ros__parameters': p} for name, p in nodes.items()})
+    path = tmp_path / 'params.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_plan_solves_the_start_on_the_rectangle(anat):
+    """The plant starts where the tool sits on the start corner, at rest."""
+    plan = plan_graph('lockstep')
+    q = np.array(plan.q_start)
+    corner = plan.config(TRAJECTORY).rectangle
+    x = anat.tool_position(anat.model.createData(), q)
+    np.testing.assert_allclose(x, Rectangle(corner).corners[0], atol=1e-9)
+    assert plan.overrides[PLANT]['initial_positions'] == list(plan.q_start)
+    expected = ClikIntegrator(anat, plan.config('anat_ik').ik).start(
+        x, np.zeros(3), np.zeros(3), q_seed=q).q
+    np.testing.assert_allclose(expected, q, atol=1e-12)
+
+
+def test_plan_sets_mode_rate_and_clock_per_node():
+    """Lockstep: the plant on the wall clock, the others on /clock; rate and laps applied."""
+    plan = plan_graph('lockstep', rate=500.0, laps=3, recorders=1)
+    assert plan.values[PLANT]['mode'] == plan.values[CONTROLLER]['mode'] == 'lockstep'
+    assert plan.values[CONTROLLER]['rate'] == plan.values[TRAJECTORY]['rate'] == 500.0
+    assert plan.values[TRAJECTORY]['laps'] == 3
+    assert plan.values[TRAJECTORY]['wait_for_subscribers'] == 2
+    assert plan.overrides[PLANT]['use_sim_time'] is False
+    assert plan.overrides[CONTROLLER]['use_sim_time'] is True
+    assert plan.motion_s == pytest.approx(1.0 + 3 * 8.0)
+    assert plan_graph('realtime').overrides[CONTROLLER]['use_sim_time'] is False
+
+
+def test_plan_reads_the_users_file_and_keeps_their_start(tmp_path):
+    """The file's rate, laps and initial_positions are the run's."""
+    q0 = [0.2, 0.5, -0.5, -0.5, -0.5]
+    path = params_file(tmp_path, {'laps': 2}, anat_controller={'rate': 250.0},
+                       anat_mock_plant={'initial_positions': q0})
+    plan = plan_graph('lockstep', params_file=path)
+    assert plan.rate == 250.0 and plan.laps == 2 and plan.q_start == tuple(q0)
+    assert 'initial_positions' not in plan.overrides[PLANT]
+
+
+def test_check_reach_false_in_the_file_is_honoured(tmp_path):
+    """A rectangle past the reach check is refused, unless the file says check_reach: false."""
+    with pytest.raises(UnreachableTarget, match='rectangle corner'):
+        plan_graph('lockstep', params_file=params_file(tmp_path, WIDE))
+    plan = plan_graph('lockstep', params_file=params_file(tmp_path, {**WIDE,
+                                                                     'check_reach': False}))
+    assert plan.config(TRAJECTORY).check_reach is False and len(plan.q_start) == 5
+
+
+def test_plan_refuses_bad_choices():
+    """A bad mode, rate or lap count is refused with the reason."""
+    with pytest.raises(ConfigError, match="mode 'fast' must be one of"):
+        plan_graph('fast')
+    with pytest.raises(ConfigError, match='rate = 0.0 must be within'):
+        plan_graph('lockstep', rate=0.0)
+    with pytest.raises(ConfigError, match='laps = 0 must be >= 1'):
+        plan_graph('lockstep', laps=0)
+
+
+def test_domain_id_comes_from_the_option_the_environment_or_is_picked():
+    """--domain-id wins, then an exported ROS_DOMAIN_ID; only without both is one picked."""
+    assert choose_domain_id(7, {'ROS_DOMAIN_ID': '9'}) == (7, False)
+    assert choose_domain_id(None, {'ROS_DOMAIN_ID': '9'}) == (9, False)
+    domain, picked = choose_domain_id(None, {})
+    assert picked and 10 <= domain < 100
+    assert choose_domain_id(None, {'ROS_DOMAIN_ID': ' '})[1]
+    with pytest.raises(ConfigError, match="ROS_DOMAIN_ID = 'x' must be an integer"):
+        choose_domain_id(None, {'ROS_DOMAIN_ID': 'x'})
+
+
+class _Config:
+    """Stands in for launch.substitutions.LaunchConfiguration."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def perform(self, context: dict) -> str:
+        return context[self.name]
+
+
+def launch_nodes(monkeypatch, arguments: dict) -> list[dict]:
+    """Run the launch file against stand-ins of launch, launch_ros and ament_index.
+
+    ``launch`` is not installable from PyPI; the stand-ins record what the file asks
+    for, so the test sees the Node actions a real ``ros2 launch`` would start.
+    """
+    made: list[dict] = []
+    modules = {name: types.ModuleType(name) for name in (
+        'launch', 'launch.actions', 'launch.substitutions', 'launch_ros',
+        'launch_ros.actions', 'ament_index_python', 'ament_index_python.packages')}
+    modules['launch'].LaunchDescription = list
+    modules['launch.actions'].DeclareLaunchArgument = (
+        lambda name, default_value, description: ('arg', name, default_value))
+    modules['launch.actions'].OpaqueFunction = lambda function: ('opaque', function)
+    modules['launch.substitutions'].LaunchConfiguration = _Config
+    modules['launch_ros.actions'].Node = lambda **kwargs: made.append(kwargs) or kwargs
+    modules['ament_index_python.packages'].get_package_share_directory = (
+        lambda package: f'/share/{package}')
+    for name, module in modules.items():
+        monkeypatch.setitem(sys.modules, name, module)
+    namespace: dict = {}
+    exec(compile(LAUNCH.read_text(), str(LAUNCH), 'exec'), namespace)
+    description = namespace['generate_launch_description']()
+    defaults = {item[1]: item[2] for item in description if item[0] == 'arg'}
+    opaque = next(item[1] for item in description if item[0] == 'opaque')
+    opaque({**defaults, **arguments})
+    return made
+
+
+def test_launch_file_starts_the_plan_of_anat_experiment(monkeypatch, tmp_path):
+    """The launch file starts the four nodes, the plant at anat_experiment's start state."""
+    path = params_file(tmp_path, {'lap_duration': 4.0})
+    nodes = launch_nodes(monkeypatch, {'mode': 'lockstep', 'namespace': '/anat1',
+                                       'params_file': str(path)})
+    assert [n['name'] for n in nodes] == [n.name for n in NODES]
+    experiment = plan_graph('lockstep', namespace='/anat1', params_file=path, recorders=1)
+    for launched, node in zip(nodes, NODES, strict=True):
+        scripts = [ep.name for ep in metadata.distribution(node.package).entry_points
+                   if ep.group == 'console_scripts']
+        assert launched['executable'] in scripts
+        shipped, user, graph = launched['parameters']
+        assert shipped == f'/share/{node.package}/config/{node.name}.yaml'
+        assert user == str(path)
+        assert launched['namespace'] == '/anat1'
+        assert launched['remappings'] == [('/clock', '/anat1/clock')]
+        # The graph's own settings are anat_experiment's, but for its recorder.
+        wanted = dict(experiment.overrides[node.name])
+        if node.name == TRAJECTORY:
+            wanted['wait_for_subscribers'] = 1
+        assert graph == wanted
+    plant = nodes[0]['parameters'][2]
+    assert plant['initial_positions'] == experiment.overrides[PLANT]['initial_positions']
+    assert nodes[3]['parameters'][2]['wait_for_subscribers'] == 1  # no recorder here
+
+
+def test_launch_defaults_are_realtime_without_a_file(monkeypatch):
+    """Without arguments the launch file runs the real-time graph from the shipped configs."""
+    nodes = launch_nodes(monkeypatch, {})
+    assert all(len(n['parameters']) == 2 for n in nodes)
+    assert nodes[0]['parameters'][1]['mode'] == 'realtime'
+    assert nodes[0]['remappings'] == []

@@ -1,0 +1,78 @@
+"""Parameters of the controller node (``anat_controller``), declared once; pure (no rclpy)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
+
+from anat_control.hierarchical import HierarchicalConfig
+from anat_control.laws import LAWS
+from anat_description.errors import ConfigError
+from anat_description.validation import require_positive
+from anat_ros_util.model_params import MODEL_PARAMS
+from anat_ros_util.params import NodeSpec, ParamSpec
+
+#: realtime: a timer at ``rate``; lockstep: each joint_states message is answered.
+MODES = ('realtime', 'lockstep')
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The controller node's validated settings."""
+
+    controller: str  # the torque law's name, one of LAWS
+    gains: HierarchicalConfig
+    rate: float  # [Hz]
+    mode: str
+    reference_timeout: float  # [s]
+    state_timeout: float  # [s]
+    frame_id: str
+
+    def __post_init__(self) -> None:
+        """Check the fields; raise ConfigError naming field, value and rule."""
+        if self.controller not in LAWS:
+            raise ConfigError(f'controller = {self.controller!r} is not a known law; choose '
+                              f'one of {sorted(LAWS)}')
+        require_positive('rate', self.rate)
+        if self.mode not in MODES:
+            raise ConfigError(f'mode = {self.mode!r} must be one of {list(MODES)}')
+        require_positive('reference_timeout', self.reference_timeout, allow_zero=True)
+        require_positive('state_timeout', self.state_timeout, allow_zero=True)
+
+    def for_joints(self, n: int) -> ControllerConfig:
+        """Return the config with gains checked against ``n`` active joints."""
+        return replace(self, gains=self.gains.for_joints(n))
+
+
+def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
+    """Build the validated config from every parameter's value."""
+    gains = HierarchicalConfig(tuple(float(k) for k in values['kp']),
+                               tuple(float(k) for k in values['kd']))
+    return ControllerConfig(str(values['controller']), gains, float(values['rate']),
+                            str(values['mode']), float(values['reference_timeout']),
+                            float(values['state_timeout']), str(values['frame_id']))
+
+
+_G = HierarchicalConfig()
+CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
+    node='anat_controller',
+    title="The hierarchical controller (anat_controller); gains are the paper's.",
+    params=(
+        *MODEL_PARAMS,
+        ParamSpec('controller', 'hierarchical', f'torque law, one of {sorted(LAWS)}',
+                  read_only=True),
+        ParamSpec('kp', list(_G.kp), 'Kp_i of eq. (19) [1/s^2], joint 1 first; each > 0'),
+        ParamSpec('kd', list(_G.kd), 'Kd_i of eq. (19) [1/s], joint 1 first; each > 0'),
+        ParamSpec('rate', 1000.0, 'control rate [Hz] (realtime mode)', 1.0, 10000.0,
+                  read_only=True),
+        ParamSpec('mode', 'realtime',
+                  "'realtime' (timer) or 'lockstep' (answers each state)", read_only=True),
+        ParamSpec('reference_timeout', 0.05, 'age beyond the newest reference point after '
+                  'which the controller holds [s]', 0.0, 10.0),
+        ParamSpec('state_timeout', 0.05, 'age of joint_states after which no command is '
+                  'sent [s] (realtime)', 0.0, 10.0),
+        ParamSpec('frame_id', 'base_link', 'frame of tool_position', read_only=True),
+    ),
+    build=controller_config,
+)

@@ -1,0 +1,126 @@
+"""The controller's tick policy: when to command, against which reference, when to hold.
+
+Pure (time is an argument, no clock inside), so the controller node, a bridge, an
+emulator and a unit test drive the same decisions. As in ros2_controllers' joint
+trajectory controller, inputs are only stored (``on_state``, ``add_reference``) and the
+decision is taken in one place, :meth:`ControllerTickPolicy.decide`:
+
+- no state yet, or (realtime) a state older than ``state_timeout``: no command
+  (:attr:`TickKind.NO_STATE`); the plant side's watchdog takes over;
+- a reference that covers the tick time (interpolated, or the newest point for up to
+  ``reference_timeout`` beyond it): track it (:attr:`TickKind.TRACK`);
+- none: the safe hold (:attr:`TickKind.HOLD`), at rest on the newest reference position,
+  or where the robot is if there never was one; leaving the hold is the next TRACK;
+- lockstep: every state is answered at its own stamp, as soon as the reference covers
+  that stamp (a pending state waits; a newer state replaces it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from anat_control.reference_buffer import ReferenceBuffer, ReferencePoint
+
+
+class TickKind(Enum):
+    """What one control tick does."""
+
+    TRACK = 'track'
+    HOLD = 'hold'
+    NO_STATE = 'no_state'
+
+
+@dataclass(frozen=True)
+class Tick:
+    """One decision at time ``t_ns`` [ns].
+
+    For TRACK and HOLD: the measured state (``stamp_ns`` [ns], ``q`` [m, rad], ``v``
+    [m/s, rad/s]) and the reference to apply; ``entered_hold`` marks the first tick of a
+    hold. For NO_STATE the arrays are None.
+    """
+
+    kind: TickKind
+    t_ns: int
+    stamp_ns: int = 0
+    q: np.ndarray | None = None
+    v: np.ndarray | None = None
+    reference: ReferencePoint | None = None
+    entered_hold: bool = False
+
+
+class ControllerTickPolicy:
+    """The decisions of the controller's loop for ``n`` joints in ``mode``.
+
+    ``state_timeout_ns`` and ``reference_timeout_ns`` [ns] are the freshness limits
+    (they may change while running: :meth:`set_timeouts`).
+    """
+
+    def __init__(self, n: int, mode: str, state_timeout_ns: int,
+                 reference_timeout_ns: int) -> None:
+        """Start with no state, no reference and nothing pending."""
+        self.n = n
+        self.lockstep = mode == 'lockstep'
+        self.state_timeout_ns = int(state_timeout_ns)
+        self.buffer = ReferenceBuffer(int(reference_timeout_ns))
+        self.state: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp, q, v)
+        self.pending_ns: int | None = None
+        self.holding = False
+        self.hold_q: np.ndarray | None = None
+
+    def set_timeouts(self, state_timeout_ns: int, reference_timeout_ns: int) -> None:
+        """New freshness limits [ns], from the next decision on."""
+        self.state_timeout_ns = int(state_timeout_ns)
+        self.buffer.timeout_ns = int(reference_timeout_ns)
+
+    # Inputs ----------------------------------------------------------------------
+    def on_state(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> Tick | None:
+        """Store a measured state; lockstep: the tick that answers it, once covered."""
+        self.state = (int(stamp_ns), q, v)
+        if not self.lockstep:
+            return None
+        self.pending_ns = int(stamp_ns)
+        return self.poll()
+
+    def add_reference(self, point: ReferencePoint) -> None:
+        """Store a reference point (raises InvalidInput for a non-finite one)."""
+        self.buffer.add(point)
+
+    def poll(self) -> Tick | None:
+        """Lockstep: the tick for the pending state if the reference now covers it."""
+        if self.pending_ns is None or not self.buffer.covers(self.pending_ns):
+            return None
+        t_ns, self.pending_ns = self.pending_ns, None
+        return self.decide(t_ns)
+
+    # Decisions -------------------------------------------------------------------
+    def on_timer(self, now_ns: int) -> Tick:
+        """Realtime: the tick at ``now_ns``; NO_STATE when the state is missing or stale."""
+        if self.state is None or now_ns - self.state[0] > self.state_timeout_ns:
+            return Tick(TickKind.NO_STATE, int(now_ns))
+        return self.decide(now_ns)
+
+    def decide(self, t_ns: int) -> Tick:
+        """Track the reference at ``t_ns``, or hold; drops reference points now past."""
+        if self.state is None:
+            return Tick(TickKind.NO_STATE, int(t_ns))
+        stamp_ns, q, v = self.state
+        reference = self.buffer.at(t_ns)
+        if reference is not None:
+            self.holding = False
+            tick = Tick(TickKind.TRACK, int(t_ns), stamp_ns, q, v, reference)
+        else:
+            entered = not self.holding
+            if entered:
+                self.holding = True
+                newest = self.buffer.newest_ns
+                last = self.buffer.at(newest) if newest is not None else None
+                self.hold_q = last.q.copy() if last is not None else q.copy()
+            zero = np.zeros(self.n)
+            hold_q = self.hold_q if self.hold_q is not None else q
+            tick = Tick(TickKind.HOLD, int(t_ns), stamp_ns, q, v,
+                        ReferencePoint(int(t_ns), hold_q, zero, zero), entered)
+        self.buffer.prune(t_ns)
+        return tick

@@ -1,0 +1,36 @@
+"""QoS, one named decision per kind of topic.
+
+All are RELIABLE so that a default ``ros2 topic echo`` and ``ros2 bag record`` see them,
+and lockstep runs lose nothing.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+
+def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
+    """A RELIABLE keep-last profile; ``latched`` keeps the history for late joiners."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else DurabilityPolicy.VOLATILE))
+
+
+#: High-rate state and commands (joint_states, effort_command): only the newest sample
+#: matters to the loop; a short queue rides over scheduling hiccups.
+STATE_QOS = reliable_qos(10)
+#: Reference streams (workspace_reference, joint_reference): batches of future points,
+#: kept for late joiners (TRANSIENT_LOCAL, the last 1000 batches, about 10 s at the
+#: trajectory's 100 messages per second): a receiver that starts after the sender, or
+#: falls behind for a while (a recorder on a loaded machine), still gets every point,
+#: in order. Receivers drop repeats.
+REFERENCE_QOS = reliable_qos(1000, latched=True)
+#: Per-tick records for recorders and the experiment (tracking_error, tool_position,
+#: the mock plant's true state): a deep queue, so that a recorder that falls behind for
+#: a while loses nothing.
+RECORD_QOS = reliable_qos(1000)
+#: Latched data (workspace_path): late joiners such as RViz still get the last message.
+LATCHED_QOS = reliable_qos(1, latched=True)
+#: /diagnostics, as diagnostic_aggregator expects.
+DIAGNOSTICS_QOS = reliable_qos(10)

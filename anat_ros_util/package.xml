@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>anat_ros_util</name>
+  <version>0.1.0</version>
+  <description>The rclpy node toolbox of the ANAT packages: declarative parameter specs, QoS, diagnostics, loop statistics, parameter files, main().</description>
+  <maintainer email="dev@anat.invalid">ANAT developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>anat_description</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,149 @@
+"""The controller's tick policy, transition by transition (pure: time is an argument)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from anat_control.reference_buffer import ReferencePoint
+from anat_control.tick_policy import ControllerTickPolicy, TickKind
+
+MS = 1_000_000  # [ns]
+
+
+def policy(mode: str = 'realtime') -> ControllerTickPolicy:
+    """Two joints, 5 ms state timeout, 10 ms reference timeout."""
+    return ControllerTickPolicy(2, mode, 5 * MS, 10 * MS)
+
+
+def ref(t_ns: int, q: float) -> ReferencePoint:
+    """A reference point at ``t_ns`` with q_d = ``q`` on both joints, moving at 1/s."""
+    return ReferencePoint(t_ns, np.full(2, q), np.ones(2), np.zeros(2))
+
+
+def state(p: ControllerTickPolicy, stamp_ns: int, q: float = 0.0):
+    """Feed a measured state at ``stamp_ns`` with position ``q``."""
+    return p.on_state(stamp_ns, np.full(2, q), np.zeros(2))
+
+
+def test_no_state_yet_means_no_command():
+    """Before the first joint_states, a tick sends nothing."""
+    assert policy().on_timer(0).kind is TickKind.NO_STATE
+
+
+def test_stale_state_means_no_command():
+    """A state older than state_timeout sends nothing; a fresh one is used."""
+    p = policy()
+    p.add_reference(ref(0, 0.0))
+    p.add_reference(ref(100 * MS, 1.0))
+    state(p, 10 * MS)
+    assert p.on_timer(15 * MS).kind is TickKind.TRACK
+    assert p.on_timer(15 * MS + 1).kind is TickKind.NO_STATE
+
+
+def test_fresh_state_and_covering_reference_track_the_interpolation():
+    """Between two points the reference is interpolated at the tick time."""
+    p = policy()
+    p.add_reference(ref(0, 0.0))
+    p.add_reference(ref(10 * MS, 1.0))
+    state(p, 4 * MS, q=0.3)
+    tick = p.on_timer(5 * MS)
+    assert tick.kind is TickKind.TRACK and tick.t_ns == 5 * MS and tick.stamp_ns == 4 * MS
+    np.testing.assert_allclose(tick.reference.q, 0.5)
+    np.testing.assert_allclose(tick.q, 0.3)
+    assert not p.holding
+
+
+def test_reference_running_out_enters_the_safe_hold_at_the_last_reference():
+    """Past the newest point + reference_timeout: hold at its position, at rest."""
+    p = policy()
+    p.add_reference(ref(0, 0.0))
+    p.add_reference(ref(10 * MS, 0.7))
+    state(p, 19 * MS, q=0.9)
+    assert p.on_timer(20 * MS).kind is TickKind.TRACK  # the newest point, within timeout
+    state(p, 21 * MS, q=0.9)
+    tick = p.on_timer(21 * MS)
+    assert tick.kind is TickKind.HOLD and tick.entered_hold
+    np.testing.assert_allclose(tick.reference.q, 0.7)
+    np.testing.assert_allclose(tick.reference.v, 0.0)
+    np.testing.assert_allclose(tick.reference.a, 0.0)
+    state(p, 25 * MS, q=0.8)
+    again = p.on_timer(25 * MS)
+    assert again.kind is TickKind.HOLD and not again.entered_hold  # entered once
+    np.testing.assert_allclose(again.reference.q, 0.7)  # the hold point does not drift
+
+
+def test_hold_without_any_reference_rests_where_the_robot_is():
+    """With no reference ever, the hold is at the measured position when it began."""
+    p = policy()
+    state(p, 0, q=0.25)
+    tick = p.on_timer(1 * MS)
+    assert tick.kind is TickKind.HOLD and tick.entered_hold
+    np.testing.assert_allclose(tick.reference.q, 0.25)
+    state(p, 2 * MS, q=0.20)
+    np.testing.assert_allclose(p.on_timer(2 * MS).reference.q, 0.25)
+
+
+def test_a_fresh_reference_ends_the_hold():
+    """Once a reference covers the tick again, the policy tracks it and leaves the hold."""
+    p = policy()
+    state(p, 0, q=0.0)
+    assert p.on_timer(0).kind is TickKind.HOLD
+    p.add_reference(ref(0, 0.1))
+    p.add_reference(ref(10 * MS, 0.2))
+    state(p, 1 * MS)
+    assert p.on_timer(1 * MS).kind is TickKind.TRACK and not p.holding
+    state(p, 30 * MS)
+    assert p.on_timer(30 * MS).entered_hold  # a new hold is a new entry
+
+
+def test_lockstep_answers_each_state_at_its_stamp_once_covered():
+    """Lockstep: a state waits until the reference covers its stamp, then is answered."""
+    p = policy('lockstep')
+    assert state(p, 2 * MS) is None  # no reference yet: pending
+    p.add_reference(ref(0, 0.0))
+    assert p.poll() is None  # the reference ends before the stamp
+    p.add_reference(ref(2 * MS, 0.4))
+    tick = p.poll()
+    assert tick is not None and tick.kind is TickKind.TRACK and tick.t_ns == 2 * MS
+    np.testing.assert_allclose(tick.reference.q, 0.4)
+    assert p.poll() is None  # answered once
+
+
+def test_lockstep_newer_state_replaces_the_pending_one():
+    """Lockstep: of two states waiting, the newer is the one answered."""
+    p = policy('lockstep')
+    p.add_reference(ref(0, 0.0))
+    state(p, 1 * MS)
+    state(p, 3 * MS)
+    p.add_reference(ref(4 * MS, 1.0))
+    tick = p.poll()
+    assert tick.t_ns == 3 * MS and p.poll() is None
+
+
+def test_lockstep_ignores_timeouts_of_the_wall_clock():
+    """Lockstep: however late the reference comes, the answer is for the state's stamp."""
+    p = policy('lockstep')
+    state(p, 500 * MS)
+    p.add_reference(ref(500 * MS, 0.3))
+    tick = p.poll()
+    assert tick.kind is TickKind.TRACK and tick.t_ns == 500 * MS
+
+
+def test_new_timeouts_apply_from_the_next_decision():
+    """set_timeouts changes when a state counts as stale and when the reference ends."""
+    p = policy()
+    p.add_reference(ref(0, 0.0))
+    state(p, 0)
+    assert p.on_timer(8 * MS).kind is TickKind.NO_STATE
+    p.set_timeouts(20 * MS, 1 * MS)
+    assert p.on_timer(8 * MS).kind is TickKind.HOLD
+
+
+def test_past_points_are_pruned_but_one_is_kept():
+    """Deciding at t drops points older than the buffer's keep window, keeping one."""
+    p = policy()
+    for k in range(3000):
+        p.add_reference(ref(k * MS, 0.0))
+    state(p, 2999 * MS)
+    p.on_timer(2999 * MS)
+    assert 0 < len(p.buffer) < 1100
