@@ -78,8 +78,12 @@ class Series:
 class Recorder(Node):
     """Collects the tracking error, the tool position, the references and the true state."""
 
-    def __init__(self, namespace: str, anat: AnatModel) -> None:
-        """Subscribe to the robot's topics under ``namespace``."""
+    def __init__(self, namespace: str, anat: AnatModel, true_state: bool) -> None:
+        """Subscribe to the robot's topics under ``namespace``.
+
+        ``true_state``: also record the plant's true state and the joint reference, for
+        the ``*_true_*`` figures (lockstep; in real time the extra load would cost ticks).
+        """
         super().__init__('anat_experiment_recorder', namespace=namespace or '/')
         self.anat = anat
         self.fk_data = anat.model.createData()
@@ -96,12 +100,14 @@ class Recorder(Node):
             JointState, 'anat_controller/tracking_error', self._on_error, DEEP_RECORD_QOS)
         self.tool_sub = self.create_subscription(PointStamped, 'tool_position', self._on_tool,
                                                  DEEP_RECORD_QOS)
-        self.create_subscription(JointState, 'anat_mock_plant/true_joint_states',
-                                 self._on_true_state, DEEP_RECORD_QOS)
+        self.true_sub = (self.create_subscription(
+            JointState, 'anat_mock_plant/true_joint_states', self._on_true_state,
+            DEEP_RECORD_QOS) if true_state else None)
         self.create_subscription(MultiDOFJointTrajectory, 'workspace_reference',
                                  self._on_workspace_reference, DEEP_REFERENCE_QOS)
-        self.create_subscription(JointTrajectory, 'joint_reference', self._on_joint_reference,
-                                 DEEP_REFERENCE_QOS)
+        if true_state:
+            self.create_subscription(JointTrajectory, 'joint_reference',
+                                     self._on_joint_reference, DEEP_REFERENCE_QOS)
         self.create_subscription(PathMsg, 'workspace_path', self._on_path, LATCHED_QOS)
 
     def _on_error(self, msg: JointState) -> None:
@@ -274,7 +280,8 @@ def run(args: argparse.Namespace) -> int:
     ros_args += ['--params-file', str(generated)]
     processes = Processes(out, env)
     rclpy.init(args=[])
-    recorder = Recorder(plan.namespace, plan.anat)
+    lockstep = plan.mode == 'lockstep'
+    recorder = Recorder(plan.namespace, plan.anat, true_state=lockstep)
     try:
         failure = None
         for node in NODES:
@@ -295,8 +302,11 @@ def run(args: argparse.Namespace) -> int:
         rclpy.try_shutdown()
     document = {**metrics.to_dict(), **extra, 'namespace': plan.namespace,
                 'domain_id': domain}
+    if not lockstep:  # no true-state figures in real time
+        document = {k: v for k, v in document.items()
+                    if '_true_' not in k and k not in ('true_samples', 'reference_points')}
     (out / 'metrics.json').write_text(json.dumps(document, indent=2) + '\n', encoding='utf-8')
-    print(format_table(metrics))
+    print(format_table(metrics, true_state=lockstep))
     if extra['ticks'] < extra['expected_ticks']:
         print(f"note: {extra['expected_ticks'] - extra['ticks']} of {extra['expected_ticks']} "
               'control ticks missing: the loop ran below its rate or records were lost',
@@ -319,7 +329,8 @@ def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
         if (all(recorder.count_publishers(t) > 0 for t in topics)
                 and recorder.count_subscribers(ns + 'joint_reference') > 0
                 and recorder.error_sub.get_publisher_count() > 0
-                and recorder.tool_sub.get_publisher_count() > 0):
+                and recorder.tool_sub.get_publisher_count() > 0
+                and (recorder.true_sub is None or recorder.true_sub.get_publisher_count() > 0)):
             return None
         failure = _death(processes)
         if failure is not None:

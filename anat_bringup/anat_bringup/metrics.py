@@ -108,11 +108,11 @@ class ErrorAccumulator:
         )
 
 
-def format_table(metrics: Metrics) -> str:
+def format_table(metrics: Metrics, true_state: bool = True) -> str:
     """Return the per-joint error table next to the paper's bound, as plain text.
 
-    A last line gives the true-state maxima when they differ from the measured ones
-    (sensor effects in simulation).
+    With ``true_state`` (the run recorded it), a last line gives the true-state maxima
+    when they differ from the measured ones (sensor effects in simulation).
     """
     lines = [
         f'{metrics.controller} control, {metrics.laps} lap(s), {metrics.mode}, '
@@ -128,8 +128,8 @@ def format_table(metrics: Metrics) -> str:
             f'{"yes" if worst < PAPER_MAX_JOINT_ERROR else "NO":>8}')
     lines.append(f'workspace error: max {metrics.max_workspace_error_m * 1e3:.4f} mm, '
                  f'rms {metrics.rms_workspace_error_m * 1e3:.4f} mm')
-    if (metrics.max_abs_joint_error_true_rad != metrics.max_abs_joint_error_rad
-            or metrics.max_workspace_error_true_m != metrics.max_workspace_error_m):
+    if true_state and (metrics.max_abs_joint_error_true_rad != metrics.max_abs_joint_error_rad
+                       or metrics.max_workspace_error_true_m != metrics.max_workspace_error_m):
         joints = ', '.join(f'{e:.3e}' for e in metrics.max_abs_joint_error_true_rad)
         lines.append(f'true state: max |e| {joints}; workspace max '
                      f'{metrics.max_workspace_error_true_m * 1e3:.4f} mm')
