@@ -78,7 +78,7 @@ def test_lockstep_steps_only_on_the_command_for_the_current_step():
     stepper.start(0)
     assert stepper.on_command(1 * MS, 10) == (False, None)
     assert stepper.on_command(0, 20) == (True, BrakeEvent.OFF)
-    assert stepper.t_ns == MS and stepper.steps == 1
+    assert stepper.t_ns == MS
     assert stepper.on_command(0, 30) == (False, None)  # an answer to an older step
     assert stepper.on_command(MS, 40) == (True, None)
     assert stepper.t_ns == 2 * MS

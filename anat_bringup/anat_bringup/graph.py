@@ -144,8 +144,6 @@ def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int |
     laps = int(laps if laps is not None else TRAJECTORY_SPEC.resolve(user[TRAJECTORY])['laps'])
     if laps < 1:
         raise ConfigError(f'laps = {laps} must be >= 1')
-    if not 1.0 <= rate <= 10000.0:
-        raise ConfigError(f'rate = {rate} must be within [1, 10000] Hz')
     sim_time = mode == 'lockstep'
     overrides: dict[str, dict[str, Any]] = {
         PLANT: {'mode': mode, 'rate': rate, 'use_sim_time': False},

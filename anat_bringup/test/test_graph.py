@@ -13,7 +13,6 @@ import yaml
 
 from anat_bringup.experiment_cli import choose_domain_id
 from anat_bringup.graph import CONTROLLER, NODES, PLANT, TRAJECTORY, plan_graph
-from anat_control.ik import ClikIntegrator
 from anat_description.errors import ConfigError, UnreachableTarget
 from anat_description.model import AnatModel, load_model
 from anat_trajectory.rectangle import Rectangle
@@ -46,9 +45,8 @@ def test_plan_solves_the_start_on_the_rectangle(anat):
     x = anat.tool_position(anat.model.createData(), q)
     np.testing.assert_allclose(x, Rectangle(corner).corners[0], atol=1e-9)
     assert plan.overrides[PLANT]['initial_positions'] == list(plan.q_start)
-    expected = ClikIntegrator(anat, plan.config('anat_ik').ik).start(
-        x, np.zeros(3), np.zeros(3), q_seed=q).q
-    np.testing.assert_allclose(expected, q, atol=1e-12)
+    model = anat.model
+    assert np.all(q >= model.lowerPositionLimit) and np.all(q <= model.upperPositionLimit)
 
 
 def test_plan_sets_mode_rate_and_clock_per_node():

@@ -68,7 +68,7 @@ class ControllerTickPolicy:
         self.state: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp, q, v)
         self.pending_ns: int | None = None
         self.holding = False
-        self.hold_q: np.ndarray | None = None
+        self.hold_q = np.zeros(n)  # [m, rad] where the current hold rests; set on entry
 
     def set_timeouts(self, state_timeout_ns: int, reference_timeout_ns: int) -> None:
         """New freshness limits [ns], from the next decision on."""
@@ -119,8 +119,7 @@ class ControllerTickPolicy:
                 last = self.buffer.at(newest) if newest is not None else None
                 self.hold_q = last.q.copy() if last is not None else q.copy()
             zero = np.zeros(self.n)
-            hold_q = self.hold_q if self.hold_q is not None else q
             tick = Tick(TickKind.HOLD, int(t_ns), stamp_ns, q, v,
-                        ReferencePoint(int(t_ns), hold_q, zero, zero), entered)
+                        ReferencePoint(int(t_ns), self.hold_q, zero, zero), entered)
         self.buffer.prune(t_ns)
         return tick

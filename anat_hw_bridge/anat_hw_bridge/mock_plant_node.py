@@ -14,7 +14,8 @@ the pure policies of :mod:`anat_hw_bridge.plant_policy`.
 Each step is measured once (encoder quantization, seeded noise), and every publication
 of that step carries the same measurement, so a lockstep run with noise repeats exactly.
 ``~/true_joint_states`` carries the true state of the simulation (the ground truth a
-real robot does not have), with the stamp of the measured one.
+real robot does not have), with the stamp of the measured one, while anything
+subscribes to it.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from anat_description.errors import InvalidInput
 from anat_description.validation import finite_array
 from anat_hw_bridge.mock_plant_params import MOCK_PLANT_SPEC
 from anat_hw_bridge.plant import Plant, PlantState
-from anat_hw_bridge.plant_policy import BrakeEvent, CommandWatchdog, LockstepStepper
+from anat_hw_bridge.plant_policy import Brake, BrakeEvent, CommandWatchdog, LockstepStepper
 from anat_ros_util.diagnostics import OK, WARN, DiagnosticsPublisher
 from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
@@ -57,7 +58,7 @@ class MockPlantNode(Node):
         self.locked_values = [float(v) for v in self.anat.locked.values()]
         self.tau = np.zeros(n)  # the effort applied over the last step [N, N.m]
         self.measured: tuple[np.ndarray, np.ndarray] | None = None  # of the current step
-        self.counts = {'steps': 0, 'commands': 0, 'refused': 0, 'timeouts': 0, 'brakes': 0}
+        self.counts = {'steps': 0, 'commands': 0, 'refused': 0, 'timeouts': 0}
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
         self.watchdog = CommandWatchdog(int(self.config.command_timeout * 1e9))
@@ -81,10 +82,9 @@ class MockPlantNode(Node):
         self.create_timer(1.0, self._diagnose, clock=self.steady)
 
     @property
-    def braked(self) -> bool:
-        """True while the mode's brake is on."""
-        policy = self.stepper if self.config.mode == 'lockstep' else self.watchdog
-        return policy.brake.on
+    def brake(self) -> Brake:
+        """The brake of the mode's policy."""
+        return self.stepper.brake if self.config.mode == 'lockstep' else self.watchdog.brake
 
     # Inputs ----------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
@@ -147,7 +147,6 @@ class MockPlantNode(Node):
     # Common ----------------------------------------------------------------------
     def _log_brake(self, event: BrakeEvent | None) -> None:
         if event is BrakeEvent.ON:
-            self.counts['brakes'] += 1
             self.get_logger().warning('no fresh effort_command: brake on')
         elif event is BrakeEvent.OFF:
             self.get_logger().info('effort_command received: brake off')
@@ -170,17 +169,18 @@ class MockPlantNode(Node):
             header=Header(stamp=stamp), name=self.names,
             position=q.tolist() + self.locked_values, velocity=v.tolist() + zeros,
             effort=effort))
-        self.true_pub.publish(JointState(
-            header=Header(stamp=stamp), name=self.names,
-            position=self.state.q.tolist() + self.locked_values,
-            velocity=self.state.v.tolist() + zeros, effort=effort))
+        if self.true_pub.get_subscription_count() > 0:  # ground truth only for a listener
+            self.true_pub.publish(JointState(
+                header=Header(stamp=stamp), name=self.names,
+                position=self.state.q.tolist() + self.locked_values,
+                velocity=self.state.v.tolist() + zeros, effort=effort))
         self.stepper.published(self.steady.now().nanoseconds)
 
     def _diagnose(self) -> None:
         report = self.monitor.report()
         if self.stepper.timed_out:
             level, message = WARN, 'lockstep: waiting for effort_command (timeout)'
-        elif self.braked:
+        elif self.brake.on:
             level, message = WARN, 'braked: no fresh effort_command'
         else:
             level, message = OK, f'{self.config.mode} simulation'
@@ -192,6 +192,7 @@ class MockPlantNode(Node):
             'real_time_factor': self._real_time_factor(),
             'command_age_ms': age,
             **{k: str(v) for k, v in self.counts.items()},
+            'brakes': str(self.brake.engagements),
         })
 
     def _real_time_factor(self) -> str:

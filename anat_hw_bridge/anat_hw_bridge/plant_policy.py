@@ -86,8 +86,8 @@ class CommandWatchdog:
         dt_ns = int(now_ns) - last
         stalled = dt_ns > self.timeout_ns
         command = self.command
-        fresh = command is not None and (stalled or now_ns - command[0] <= self.timeout_ns)
-        if fresh and command is not None and dt_ns > 0:
+        if (command is not None and dt_ns > 0
+                and (stalled or now_ns - command[0] <= self.timeout_ns)):
             # The robot keeps moving while the simulator is late: integrate the time
             # that really passed, bounded so that a very long stall stays cheap.
             return PlantTick(True, command[1], min(dt_ns, self.max_gap_ns),
@@ -105,7 +105,6 @@ class LockstepStepper:
         self.wait_timeout_ns = int(wait_timeout_ns)
         self.republish_ns = int(republish_ns)
         self.t_ns = 0
-        self.steps = 0
         self.brake = Brake()
         self.wait_since_ns = 0
         self.last_publish_ns = 0
@@ -124,7 +123,6 @@ class LockstepStepper:
         if stamp_ns != self.t_ns:
             return False, None
         self.t_ns += self.period_ns
-        self.steps += 1
         self.wait_since_ns = int(wall_ns)
         self.timed_out = False
         return True, self.brake.release()

@@ -15,7 +15,6 @@ MODEL_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('locked_joints', ['joint6', 'joint7'], 'joints held fixed', read_only=True),
     ParamSpec('locked_positions', [0.0, 0.0], 'their values [rad or m]', read_only=True),
 )
-MODEL_NAMES = tuple(p.name for p in MODEL_PARAMS)
 
 
 def model_from_values(values: Mapping[str, Any]) -> AnatModel:
