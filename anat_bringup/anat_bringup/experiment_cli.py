@@ -96,6 +96,7 @@ class Recorder(Node):
         self.t_end: int | None = None
         self.newest_error = -1  # [ns] newest stamp seen, so finished() is O(1)
         self.newest_tool = -1
+        self.newest_true = -1
         self.error_sub = self.create_subscription(
             JointState, 'anat_controller/tracking_error', self._on_error, DEEP_RECORD_QOS)
         self.tool_sub = self.create_subscription(PointStamped, 'tool_position', self._on_tool,
@@ -122,8 +123,9 @@ class Recorder(Node):
         self.newest_tool = max(self.newest_tool, t)
 
     def _on_true_state(self, msg: JointState) -> None:
-        self.true_q[Time.from_msg(msg.header.stamp).nanoseconds] = self.anat.reorder(
-            list(msg.name), np.asarray(msg.position, dtype=float))
+        t = Time.from_msg(msg.header.stamp).nanoseconds
+        self.true_q[t] = self.anat.reorder(list(msg.name), np.asarray(msg.position, dtype=float))
+        self.newest_true = max(self.newest_true, t)
 
     def _on_workspace_reference(self, msg: MultiDOFJointTrajectory) -> None:
         base = Time.from_msg(msg.header.stamp).nanoseconds
@@ -145,9 +147,14 @@ class Recorder(Node):
             self.t_end = Time.from_msg(msg.poses[-1].header.stamp).nanoseconds
 
     def finished(self) -> bool:
-        """True once the controller has reported a tick at or after the end of the run."""
+        """True once every recorded stream has reached the end of the run.
+
+        The streams come from different writers, so their last samples arrive in any
+        order; each one is waited for.
+        """
         return (self.t_end is not None and self.newest_error >= self.t_end
-                and self.newest_tool >= self.t_end)
+                and self.newest_tool >= self.t_end
+                and (self.true_sub is None or self.newest_true >= self.t_end))
 
     def metrics(self, plan: GraphPlan) -> tuple[Metrics, dict[str, Any]]:
         """Summarise the samples within [begin, end] of the planned motion."""
