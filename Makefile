@@ -32,8 +32,8 @@ lint: setup  ## ruff and mypy
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 
-bench: setup  ## per-tick cost of the control-loop cores, against the 1 kHz budget
-	$(VENV)/bin/anat_benchmark
+bench: setup  ## the benchmark (a few minutes): cores, middleware, the real-time loop; bench/results.md
+	$(VENV)/bin/anat_benchmark --out bench
 
 urdf: setup  ## regenerate the shipped URDF from anat_description/parameters.py
 	$(VENV)/bin/anat_urdf

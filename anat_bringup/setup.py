@@ -24,6 +24,8 @@ setup(
     entry_points={
         'console_scripts': [
             'anat_experiment = anat_bringup.experiment_cli:main',
+            'anat_graph = anat_bringup.graph_cli:main',
+            'anat_pingpong = anat_bringup.pingpong_cli:main',
             'anat_offline_sim = anat_bringup.simulation:main',
             'anat_benchmark = anat_bringup.benchmark:main',
         ],

@@ -23,7 +23,7 @@ ALLOWED = {
                      'anat_hw_bridge'},
 }
 #: The toolbox's rclpy adapters; every other module outside nodes and CLIs is pure.
-ROS_TOOLBOX = {'qos.py', 'node_params.py', 'diagnostics.py', 'node_main.py'}
+ROS_TOOLBOX = {'qos.py', 'node_params.py', 'diagnostics.py', 'node_main.py', 'executors.py'}
 
 
 def imported_modules(path: Path) -> set[str]:

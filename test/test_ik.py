@@ -6,7 +6,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from anat_control.ik import ClikIntegrator, IkConfig, JointReference
+from anat_control.ik import (
+    ClikIntegrator,
+    IkConfig,
+    JointReference,
+    exceeds,
+    smallest_eigenvalue,
+    solve_symmetric3,
+)
 from anat_description.errors import ConfigError, UnreachableTarget
 from anat_trajectory.rectangle import Rectangle, RectangleConfig
 
@@ -192,3 +199,56 @@ def test_advance_sub_steps_against_interpolated_samples(anat):
         sub_gap = max(sub_gap, float(np.max(np.abs(refs[1].a - refs[0].a))))
         held_gap = max(held_gap, float(np.max(np.abs(refs[2].a - refs[0].a))))
     assert held_gap > 3 * sub_gap, (sub_gap, held_gap)
+
+
+def test_closed_forms_of_the_3x3_gram_matrix_agree_with_lapack():
+    """smallest_eigenvalue, exceeds and solve_symmetric3 against numpy's LAPACK."""
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        M = rng.normal(size=(3, 3))
+        A = M @ M.T * rng.uniform(1e-4, 1.0)
+        entries = (A[0, 0], A[0, 1], A[0, 2], A[1, 1], A[1, 2], A[2, 2])
+        lam = np.linalg.eigvalsh(A)
+        assert smallest_eigenvalue(*entries) == pytest.approx(lam[0], abs=1e-12 * lam[-1])
+        bound = rng.uniform(0.0, 2.0 * lam[0])
+        if abs(bound - lam[0]) > 1e-9 * lam[-1]:
+            assert exceeds(*entries, bound) == (lam[0] > bound)
+        b = rng.normal(size=3)
+        np.testing.assert_allclose(solve_symmetric3(*entries, *b), np.linalg.solve(A, b),
+                                   rtol=1e-8 * np.linalg.cond(A), atol=1e-12)
+    assert smallest_eigenvalue(2.0, 0.0, 0.0, 1.0, 0.0, 3.0) == 1.0  # diagonal
+
+
+def test_fast_step_equals_the_svd_formula_and_keeps_the_state_stacked(anat):
+    """Away from the singularity the 3x3 solve gives the SVD formula's q_ddot_d to 1e-12.
+
+    With joint weights too; the reference's q, v, a are views of its stacked state.
+    """
+    for weights in (None, (4.0, 1.0, 1.0, 2.0, 1.0)):
+        ik = ClikIntegrator(anat, IkConfig(joint_weights=weights))
+        rect = Rectangle(RectangleConfig())
+        s = rect.sample(0.0)
+        ref = ik.start(s.x, s.x_dot, s.x_ddot)
+        for k in range(1, 200):
+            s = rect.sample(k * DT)
+            ref = ik.step(ref, s.x, s.x_dot, s.x_ddot, DT)
+        assert not ref.damped
+        p, J, drift = ik.kinematics(ref.q, ref.v)
+        inv = ik.inverse(J)
+        task = s.x_ddot + ik.config.kd * (s.x_dot - J @ ref.v) + ik.config.kp * (s.x - p) - drift
+        z = ik.config.null_damping * ref.v + ik.config.null_posture * (ref.q - ik.q_posture)
+        np.testing.assert_allclose(ref.a, inv.pinv @ task - inv.null @ z, rtol=1e-10,
+                                   atol=1e-12)
+        assert ref.sigma_min == pytest.approx(inv.sigma_min, rel=1e-12)
+        assert np.shares_memory(ref.q, ref.state) and np.shares_memory(ref.a, ref.state)
+
+
+def test_step_from_a_reference_given_apart(anat):
+    """A JointReference built from separate arrays (no stacked state) still steps."""
+    ik = ClikIntegrator(anat)
+    s = Rectangle(RectangleConfig()).sample(0.0)
+    ref = ik.start(s.x, s.x_dot, s.x_ddot)
+    apart = ref._replace(q=ref.q.copy(), v=ref.v.copy(), a=ref.a.copy(), state=None)
+    one, two = (ik.step(r, s.x, s.x_dot, s.x_ddot, DT) for r in (ref, apart))
+    np.testing.assert_array_equal(one.q, two.q)
+    np.testing.assert_array_equal(one.a, two.a)

@@ -131,6 +131,19 @@ def test_reorder_matches_by_name(anat):
         anat.reorder(names[:-1], values[:-1])
     with pytest.raises(InvalidInput, match=r"unknown joint 'elbow'"):
         anat.reorder(['elbow'] + names[1:], values)
+    # The same order again (now from the cache), other values: still by name.
+    np.testing.assert_array_equal(anat.reorder(names, values * 2), [2, 4, 6, 8, 10])
+    with pytest.raises(InvalidInput, match=r'2 names but 3 values'):
+        anat.reorder(names[:2], values[:3])
+
+
+def test_reorder_refuses_a_joint_given_twice(anat):
+    """A duplicated name would let one value overwrite another: refused, naming it."""
+    names = ['joint1', 'joint2', 'joint3', 'joint4', 'joint5', 'joint1']
+    with pytest.raises(InvalidInput, match=r"joint 'joint1' is given twice \(at 0 and 5\)"):
+        anat.reorder(names, np.arange(6.0))
+    with pytest.raises(InvalidInput, match='given twice'):  # and again: never cached
+        anat.reorder(names, np.arange(6.0))
 
 
 def test_workspace_reach_is_the_stretched_arm(anat):

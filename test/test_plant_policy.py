@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from anat_hw_bridge.plant_policy import Brake, BrakeEvent, CommandWatchdog, LockstepStepper
+from anat_hw_bridge.plant_policy import (
+    AnswerMonitor,
+    Brake,
+    BrakeEvent,
+    CommandWatchdog,
+    LockstepStepper,
+)
 
 MS = 1_000_000  # [ns]
 TAU = np.array([63.0, 1.0])
@@ -99,3 +106,49 @@ def test_lockstep_republishes_while_waiting_and_reports_the_timeout_once():
     stepper.on_command(0, 700 * MS)
     assert not stepper.timed_out  # a step ends the wait
     assert stepper.poll(1000 * MS) == (True, False)
+
+
+def test_answers_on_time_late_and_skipped_periods_are_counted():
+    """Answered before the next state: on time; after: late; skipped periods: missed.
+
+    Latency runs from the state's send to the command's arrival, on the plant's clock.
+    """
+    answers = AnswerMonitor(period_ns=1 * MS)
+    answers.published(-2 * MS, sent_ns=8 * MS)  # before the loop closed: not counted
+    answers.published(-1 * MS, sent_ns=9 * MS)
+    answers.published(0, sent_ns=10 * MS)
+    assert answers.answered(0, arrival_ns=10 * MS + 300_000) == 300_000  # on time
+    answers.published(1 * MS, sent_ns=11 * MS)
+    answers.published(2 * MS, sent_ns=12 * MS)  # period 1 closes unanswered ...
+    assert answers.answered(1 * MS, arrival_ns=12 * MS + 100_000) == 1_100_000  # ... late
+    assert answers.answered(1 * MS, arrival_ns=12 * MS + 200_000) is None  # answered once
+    assert answers.answered(77 * MS, arrival_ns=12 * MS) is None  # not a state of ours
+    answers.published(5 * MS, sent_ns=15 * MS)  # the tick came late: 3 and 4 skipped
+    report = answers.report()
+    assert (report.periods, report.sent) == (5, 3)  # closed: 0..4 on the timeline
+    assert (report.on_time, report.late, report.missed) == (1, 1, 4)
+    assert report.on_time_fraction == pytest.approx(0.2)
+    assert report.latency_p50_ms == pytest.approx(0.305)  # the bin's upper edge, 5 us bins
+    assert report.latency_p99_ms == pytest.approx(1.105)
+    assert report.latency_max_ms == pytest.approx(1.1)  # exact
+    assert report.latency_max_at_s == pytest.approx(0.001)  # state 1, 1 ms after state 0
+
+
+def test_answer_report_before_any_period():
+    """No period closed yet: nothing on time, no latency."""
+    report = AnswerMonitor(period_ns=MS).report()
+    assert report.periods == 0 and report.on_time_fraction == 0.0
+    assert np.isnan(report.latency_p99_ms)
+
+
+def test_loop_closes_when_the_first_command_arrives():
+    """A late first answer (the controller starting) is start-up: the count begins then."""
+    answers = AnswerMonitor(period_ns=MS)
+    answers.published(0, sent_ns=0)
+    answers.published(1 * MS, sent_ns=1 * MS)
+    assert answers.answered(0, arrival_ns=1 * MS + 100_000) is None  # start-up
+    assert answers.answered(1 * MS, arrival_ns=1 * MS + 200_000) == 200_000
+    answers.published(2 * MS, sent_ns=2 * MS)
+    report = answers.report()
+    assert (report.periods, report.on_time, report.late, report.missed) == (1, 1, 0, 0)
+    assert report.latency_max_ms == pytest.approx(0.2)

@@ -42,3 +42,24 @@ def test_buffer_prunes_and_refuses_nan():
     assert len(buffer) == 11 and buffer.at(890) is not None
     with pytest.raises(InvalidInput, match='non-finite q'):
         buffer.add(ReferencePoint(5, np.array([np.nan, 0.0]), np.zeros(2), np.zeros(2)))
+
+
+def test_extend_keeps_the_good_points_of_a_block_with_a_bad_one():
+    """A block with a NaN point: that point is refused and counted, the others kept."""
+    buffer = ReferenceBuffer(timeout_ns=10)
+    q = np.array([[1.0, 1.0], [np.nan, 2.0], [3.0, 3.0]])
+    assert buffer.extend([100, 200, 300], q, np.zeros((3, 2)), np.zeros((3, 2))) == 1
+    assert len(buffer) == 2
+    np.testing.assert_allclose(buffer.at(200).q, 2.0)  # interpolated over the gap
+
+
+def test_extend_inserts_an_older_point_in_order_and_replaces_an_equal_time():
+    """Points older than the newest go in order; a point at a held time replaces it."""
+    buffer = ReferenceBuffer(timeout_ns=10)
+    buffer.extend([100, 300], np.array([[1.0, 1.0], [3.0, 3.0]]), np.zeros((2, 2)),
+                  np.zeros((2, 2)))
+    buffer.extend([200, 300], np.array([[2.0, 2.0], [4.0, 4.0]]), np.zeros((2, 2)),
+                  np.zeros((2, 2)))
+    assert len(buffer) == 3
+    np.testing.assert_allclose(buffer.at(200).q, 2.0)
+    np.testing.assert_allclose(buffer.at(300).q, 4.0)

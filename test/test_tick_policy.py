@@ -147,3 +147,35 @@ def test_past_points_are_pruned_but_one_is_kept():
     state(p, 2999 * MS)
     p.on_timer(2999 * MS)
     assert 0 < len(p.buffer) < 1100
+
+
+def test_realtime_trigger_state_answers_each_state_on_arrival():
+    """Trigger 'state': each joint_states is answered at once, at the receiver's time."""
+    p = ControllerTickPolicy(2, 'realtime', 5 * MS, 10 * MS, trigger='state')
+    p.add_reference(ref(0, 0.0))
+    p.add_reference(ref(10 * MS, 1.0))
+    tick = p.on_state(4 * MS, np.full(2, 0.3), np.zeros(2), now_ns=5 * MS)
+    assert tick.kind is TickKind.TRACK and (tick.t_ns, tick.stamp_ns) == (5 * MS, 4 * MS)
+    np.testing.assert_allclose(tick.reference.q, 0.5)  # the reference at the receiver's time
+    # A state that arrives already older than state_timeout is not answered.
+    assert p.on_state(0, np.zeros(2), np.zeros(2), now_ns=6 * MS).kind is TickKind.NO_STATE
+    assert p.stale(6 * MS) and not p.stale(5 * MS)
+
+
+def test_realtime_trigger_timer_leaves_the_tick_to_the_timer():
+    """Trigger 'timer': a state is only stored; the timer's tick uses it."""
+    p = ControllerTickPolicy(2, 'realtime', 5 * MS, 10 * MS, trigger='timer')
+    p.add_reference(ref(0, 0.0))
+    p.add_reference(ref(10 * MS, 1.0))
+    assert p.on_state(4 * MS, np.zeros(2), np.zeros(2), now_ns=4 * MS) is None
+    assert p.on_timer(5 * MS).kind is TickKind.TRACK
+
+
+def test_reference_block_is_added_at_once():
+    """add_references stores a block of points (rows) like point by point."""
+    p = policy()
+    times = [0, 5 * MS, 10 * MS]
+    q = np.array([[0.0, 0.0], [0.5, 0.5], [1.0, 1.0]])
+    assert p.add_references(times, q, np.ones((3, 2)), np.zeros((3, 2))) == 0
+    state(p, 7 * MS)
+    np.testing.assert_allclose(p.on_timer(7 * MS).reference.q, 0.7)

@@ -1,10 +1,12 @@
 """``anat_experiment``: the simulated rectangle experiment over ROS 2, in one command.
 
-Starts the mock plant, the controller, the IK and the rectangle publisher as separate
-processes on localhost-only DDS with their own domain id, runs N laps, records the
-tracking from the topics, prints the error table next to the paper's 0.075 rad, writes
-``metrics.json`` and stops every process it started. A node that dies makes the
-command exit non-zero with the node's name and the tail of its log.
+Starts the mock plant, the controller, the IK and the rectangle publisher on
+localhost-only DDS with their own domain id, in the processes of ``--layout``
+(:data:`anat_bringup.graph.LAYOUTS`; by default the loop composed in one process and the
+reference pipeline in another), runs N laps,
+records the tracking from the topics, prints the error table next to the paper's
+0.075 rad, writes ``metrics.json`` and stops every process it started. A process that
+dies makes the command exit non-zero with its name and the tail of its log.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from typing import Any
 import numpy as np
 import rclpy
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path as PathMsg
 from rclpy.duration import Duration
@@ -32,15 +35,19 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from anat_bringup.graph import MODES, NODES, TRAJECTORY, GraphPlan, plan_graph
+from anat_bringup.graph import LAYOUTS, MODES, GraphPlan, check_layout, plan_graph, process_groups
 from anat_bringup.metrics import ErrorAccumulator, Metrics, format_table
 from anat_description.errors import AnatError, ConfigError
 from anat_description.model import AnatModel
-from anat_ros_util.qos import LATCHED_QOS, reliable_qos
+from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
+from anat_ros_util.qos import DIAGNOSTICS_QOS, LATCHED_QOS, reliable_qos
+from anat_ros_util.scheduling import parse_cpus
 
 #: The recorder's queues hold a whole run's bursts; the latched one also the history.
 DEEP_RECORD_QOS = reliable_qos(20000)
 DEEP_REFERENCE_QOS = reliable_qos(20000, latched=True)
+#: As ros2_control's controller manager (thread_priority 50).
+DEFAULT_LOOP_PRIORITY = 50
 #: ROS_DOMAIN_ID values that Fast DDS accepts.
 DOMAIN_IDS = range(0, 233)
 
@@ -78,8 +85,9 @@ class Series:
 class Recorder(Node):
     """Collects the tracking error, the tool position, the references and the true state."""
 
-    def __init__(self, namespace: str, anat: AnatModel, true_state: bool) -> None:
-        """Subscribe to the robot's topics under ``namespace``.
+    def __init__(self, namespace: str, anat: AnatModel, true_state: bool,
+                 executor: str = DEFAULT_EXECUTOR) -> None:
+        """Subscribe to the robot's topics under ``namespace``; spun by ``executor``.
 
         ``true_state``: also record the plant's true state and the joint reference, for
         the ``*_true_*`` figures (lockstep; in real time the extra load would cost ticks).
@@ -104,17 +112,60 @@ class Recorder(Node):
         self.true_sub = (self.create_subscription(
             JointState, 'anat_mock_plant/true_joint_states', self._on_true_state,
             DEEP_RECORD_QOS) if true_state else None)
-        self.create_subscription(MultiDOFJointTrajectory, 'workspace_reference',
-                                 self._on_workspace_reference, DEEP_REFERENCE_QOS)
+        self.armed = False
+        # (stamp [ns], arrival [s, monotonic]) of the first and last record of the motion.
+        self.first_motion: tuple[int, float] | None = None
+        self.last_motion: tuple[int, float] | None = None
         if true_state:
             self.create_subscription(JointTrajectory, 'joint_reference',
                                      self._on_joint_reference, DEEP_REFERENCE_QOS)
         self.create_subscription(PathMsg, 'workspace_path', self._on_path, LATCHED_QOS)
+        self.plant_name = f"{namespace.rstrip('/')}/anat_mock_plant"
+        self.plant_status: dict[str, str] = {}  # the plant's newest diagnostics values
+        self.plant_reports = 0
+        # It takes 2 kHz of records: on the faster executor it costs the machine, whose
+        # cores the loop shares, the least.
+        self.spinner = make_executor(executor)
+        self.spinner.add_node(self)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                 DIAGNOSTICS_QOS)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == self.plant_name:
+                self.plant_status = {kv.key: kv.value for kv in status.values}
+                self.plant_reports += 1
+
+    def loop_figures(self) -> dict[str, float]:
+        """Realtime: the plant's figures of the loop (periods answered on time, latency)."""
+        out: dict[str, float] = {}
+        for key in ('periods', 'states_sent', 'answered_on_time', 'answered_late',
+                    'missed_periods', 'on_time_fraction', 'command_latency_p50_ms',
+                    'command_latency_p99_ms', 'command_latency_max_ms',
+                    'command_latency_max_at_s'):
+            if key in self.plant_status:
+                out[key] = float(self.plant_status[key])
+        return out
+
+    def arm(self) -> None:
+        """Listen to the workspace reference, once the records are heard.
+
+        The trajectory counts this listener and starts its timeline only then.
+        """
+        if not self.armed:
+            self.create_subscription(MultiDOFJointTrajectory, 'workspace_reference',
+                                     self._on_workspace_reference, DEEP_REFERENCE_QOS)
+            self.armed = True
 
     def _on_error(self, msg: JointState) -> None:
         t = Time.from_msg(msg.header.stamp).nanoseconds
         self.errors[t] = np.asarray(msg.position, dtype=float)
         self.newest_error = max(self.newest_error, t)
+        if self.t_begin is not None and self.t_end is not None and self.t_begin <= t <= self.t_end:
+            wall = time.monotonic()
+            if self.first_motion is None:
+                self.first_motion = (t, wall)
+            self.last_motion = (t, wall)
 
     def _on_tool(self, msg: PointStamped) -> None:
         p = msg.point
@@ -156,6 +207,14 @@ class Recorder(Node):
                 and self.newest_tool >= self.t_end
                 and (self.true_sub is None or self.newest_true >= self.t_end))
 
+    def real_time_factor(self) -> float | None:
+        """Simulated seconds per wall-clock second over the motion, as records arrived."""
+        if self.first_motion is None or self.last_motion is None:
+            return None
+        wall = self.last_motion[1] - self.first_motion[1]
+        sim = (self.last_motion[0] - self.first_motion[0]) * 1e-9
+        return sim / wall if wall > 0.0 else None
+
     def metrics(self, plan: GraphPlan) -> tuple[Metrics, dict[str, Any]]:
         """Summarise the samples within [begin, end] of the planned motion."""
         if self.t_begin is None or self.t_end is None:
@@ -188,6 +247,7 @@ class Recorder(Node):
         metrics = accumulator.metrics(laps=plan.laps, mode=plan.mode, controller=plan.controller,
                                       control_rate_hz=plan.rate, duration_s=duration)
         extra = {'ticks': len(ticks), 'expected_ticks': expected,
+                 'real_time_factor': self.real_time_factor(),
                  'tool_samples': len(samples) - unmatched, 'true_samples': true_samples,
                  'reference_points': len(self.desired_q.times)}
         return metrics, extra
@@ -203,13 +263,26 @@ class Processes:
         self.env = env
         self.running: dict[str, subprocess.Popen[bytes]] = {}
 
-    def start(self, name: str, module: str, ros_args: list[str]) -> None:
-        """Start ``python -m module --ros-args ...`` with its output in logs/<name>.log."""
+    def start(self, name: str, module: str, ros_args: list[str],
+              options: Sequence[str] = ()) -> None:
+        """Start ``python -m module options --ros-args ...``, output in logs/<name>.log."""
         log = (self.logs / f'{name}.log').open('wb')
         self.running[name] = subprocess.Popen(
-            [sys.executable, '-m', module, '--ros-args', *ros_args], stdout=log,
+            [sys.executable, '-m', module, *options, '--ros-args', *ros_args], stdout=log,
             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=self.env)
         log.close()
+
+    def cpu_seconds(self) -> dict[str, float]:
+        """User + system CPU time [s] used so far by each running process (Linux /proc)."""
+        ticks = os.sysconf('SC_CLK_TCK')
+        out = {}
+        for name, proc in self.running.items():
+            try:
+                fields = Path(f'/proc/{proc.pid}/stat').read_text().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            out[name] = (int(fields[11]) + int(fields[12])) / ticks  # utime, stime
+        return out
 
     def dead(self) -> str | None:
         """Name of a node that has exited, if any."""
@@ -238,6 +311,30 @@ class Processes:
                     pass
 
 
+def split_cpus(choice: str, available: set[int] | None = None
+               ) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(the loop's CPUs, everyone else's) for ``--loop-cpus``; () for no pinning.
+
+    'auto': with two CPUs or more, the last one for the loop, the rest for the others
+    (as an isolated core on a real-time machine); 'none': no pinning; a list: those for
+    the loop, the remaining ones for the others.
+    """
+    cpus = sorted(available if available is not None else os.sched_getaffinity(0))
+    if choice == 'none' or (choice == 'auto' and len(cpus) < 2):
+        return (), ()
+    loop = (cpus[-1],) if choice == 'auto' else parse_cpus(choice)
+    missing = set(loop) - set(cpus)
+    if missing:
+        raise ConfigError(f'--loop-cpus {choice}: CPUs {sorted(missing)} are not available; '
+                          f'this process may use {cpus}')
+    return loop, tuple(c for c in cpus if c not in loop) or loop
+
+
+def cpu_list(cpus: Sequence[int]) -> str:
+    """(0, 2) -> '0,2'."""
+    return ','.join(str(c) for c in cpus)
+
+
 def choose_domain_id(requested: int | None, environ: dict[str, str]) -> tuple[int, bool]:
     """The run's ROS_DOMAIN_ID and whether it was picked here.
 
@@ -264,9 +361,11 @@ def choose_domain_id(requested: int | None, environ: dict[str, str]) -> tuple[in
 
 def run(args: argparse.Namespace) -> int:
     """Plan, start, record, stop, report. Returns the process exit code."""
-    # The trajectory waits for the IK and for this command's recorder.
+    # The trajectory waits for the IK, this command's recorder and the user's listeners.
+    if args.wait_for_listeners < 0:
+        raise ConfigError(f'--wait-for-listeners {args.wait_for_listeners} must be >= 0')
     plan = plan_graph(args.mode, rate=args.rate, laps=args.laps, namespace=args.namespace,
-                      params_file=args.params, recorders=1)
+                      params_file=args.params, recorders=1 + args.wait_for_listeners)
     domain, picked = choose_domain_id(args.domain_id, dict(os.environ))
     if picked:
         print(f'anat_experiment: no ROS_DOMAIN_ID set; the run uses the isolated domain '
@@ -288,17 +387,33 @@ def run(args: argparse.Namespace) -> int:
     processes = Processes(out, env)
     rclpy.init(args=[])
     lockstep = plan.mode == 'lockstep'
-    recorder = Recorder(plan.namespace, plan.anat, true_state=lockstep)
+    recorder = Recorder(plan.namespace, plan.anat, true_state=lockstep,
+                        executor=args.executor)
+    cpu: dict[str, float] = {}
+    loop_cpus: tuple[int, ...] = ()
     try:
         failure = None
-        for node in NODES:
-            if node.name == TRAJECTORY:
-                failure = _wait_for_loop(recorder, processes, plan, args.startup_timeout)
-                if failure is not None:
-                    break
-            processes.start(node.name, node.module, ros_args)
+        # All at once: the trajectory starts its timeline only when the recorder, armed
+        # once it hears the loop, listens too.
+        # Lockstep has no deadline: a real-time priority or a core of its own there would
+        # only starve the rest of the graph while the loop waits for it.
+        priority = args.loop_priority if not lockstep else 0
+        loop_cpus, other_cpus = ((), ()) if lockstep else split_cpus(args.loop_cpus)
+        if other_cpus:
+            os.sched_setaffinity(0, set(other_cpus))  # this command's recorder too
+        for group in process_groups(args.layout):
+            module, group_options = group.command()
+            processes.start(group.name, module, ros_args, [*group_options, *group.options(
+                args.executor, priority, cpu_list(loop_cpus), cpu_list(other_cpus))])
+        failure = _wait_for_loop(recorder, processes, plan, args.startup_timeout)
         if failure is None:
+            cpu_before, wall_before = processes.cpu_seconds(), time.monotonic()
             failure = _record(recorder, processes, args.timeout, plan)
+            wall = time.monotonic() - wall_before
+            cpu = {name: round((used - cpu_before.get(name, 0.0)) / wall, 3)
+                   for name, used in processes.cpu_seconds().items()} if wall > 0 else {}
+            if failure is None and not lockstep:
+                _await_plant_report(recorder)
         if failure is not None:
             print(f'anat_experiment: {failure}', file=sys.stderr)
             return 1
@@ -308,7 +423,11 @@ def run(args: argparse.Namespace) -> int:
         recorder.destroy_node()
         rclpy.try_shutdown()
     document = {**metrics.to_dict(), **extra, 'namespace': plan.namespace,
-                'domain_id': domain}
+                'domain_id': domain, 'layout': args.layout, 'executor': args.executor,
+                'loop_priority': args.loop_priority if not lockstep else 0,
+                'loop_cpus': list(loop_cpus), 'cpu_fraction': cpu}
+    if not lockstep:
+        document['loop'] = recorder.loop_figures()
     if not lockstep:  # no true-state figures in real time
         document = {k: v for k, v in document.items()
                     if '_true_' not in k and k not in ('true_samples', 'reference_points')}
@@ -320,6 +439,13 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
     print(f'metrics written to {out / "metrics.json"}')
     return 0
+
+
+def _await_plant_report(recorder: Recorder, timeout: float = 1.5) -> None:
+    """Wait for the plant's next diagnostics (1 Hz), so its loop figures cover the run."""
+    seen, deadline = recorder.plant_reports, time.monotonic() + timeout
+    while recorder.plant_reports == seen and time.monotonic() < deadline:
+        recorder.spinner.spin_once(timeout_sec=0.05)
 
 
 def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
@@ -338,11 +464,12 @@ def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
                 and recorder.error_sub.get_publisher_count() > 0
                 and recorder.tool_sub.get_publisher_count() > 0
                 and (recorder.true_sub is None or recorder.true_sub.get_publisher_count() > 0)):
+            recorder.arm()
             return None
         failure = _death(processes)
         if failure is not None:
             return failure
-        rclpy.spin_once(recorder, timeout_sec=0.1)
+        recorder.spinner.spin_once(timeout_sec=0.1)
     return (f'the loop did not come up within {timeout:g} s (waiting for publishers on '
             f"{topics} and the controller's records)")
 
@@ -353,7 +480,8 @@ def _death(processes: Processes) -> str | None:
     if dead is None:
         return None
     code = processes.running[dead].returncode
-    return f'node {dead} exited with code {code}; the end of its log:\n{processes.tail(dead)}'
+    return (f'process {dead} exited with code {code}; the end of its log:\n'
+            f'{processes.tail(dead)}')
 
 
 def _record(recorder: Recorder, processes: Processes, timeout: float | None,
@@ -367,7 +495,7 @@ def _record(recorder: Recorder, processes: Processes, timeout: float | None,
             return failure
         if time.monotonic() > deadline:
             return f'the run did not finish within {limit:g} s'
-        rclpy.spin_once(recorder, timeout_sec=0.05)
+        recorder.spinner.spin_once(timeout_sec=0.05)
     return None
 
 
@@ -377,6 +505,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--laps', type=int, default=None, help='laps of the rectangle '
                         '(default: the parameter file, else 1)')
     parser.add_argument('--mode', default='lockstep', help=f'one of {list(MODES)}')
+    parser.add_argument('--layout', default='composed', choices=LAYOUTS,
+                        help="'composed': plant + controller in one process, IK + "
+                        "trajectory in another; 'one_process': all four in one; "
+                        "'processes': one per node (default composed)")
+    parser.add_argument('--executor', default=DEFAULT_EXECUTOR, choices=EXECUTORS,
+                        help=f'executor of every node process (default {DEFAULT_EXECUTOR})')
+    parser.add_argument('--loop-priority', type=int, default=DEFAULT_LOOP_PRIORITY,
+                        help='SCHED_FIFO priority of the processes of the loop (plant, '
+                        f'controller), 1-99, 0 for none (default {DEFAULT_LOOP_PRIORITY}, '
+                        "ros2_control's; without the right it warns and runs without)")
     parser.add_argument('--out', default='out', help='folder for metrics.json and logs')
     parser.add_argument('--params', type=Path, default=None,
                         help='extra ROS parameters YAML for the nodes')
@@ -386,12 +524,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS_DOMAIN_ID for the run (default: the exported '
                         'ROS_DOMAIN_ID, else an isolated one, printed)')
+    parser.add_argument('--loop-cpus', default='auto',
+                        help="CPUs of the loop's processes in real time: 'auto' (the last "
+                        "CPU for the loop, the others for the rest), 'none', or a list like "
+                        "'3' or '2-3' (default auto)")
+    parser.add_argument('--wait-for-listeners', type=int, default=0,
+                        help='start the motion only once this many more subscribers of '
+                        'workspace_reference (an RViz, a bag recorder) are matched')
     parser.add_argument('--timeout', type=float, default=None,
                         help='wall-clock limit of the run [s]')
     parser.add_argument('--startup-timeout', type=float, default=60.0,
                         help='wall-clock limit for the nodes to come up [s]')
     args = parser.parse_args(argv)
     try:
+        check_layout(args.layout)
         return run(args)
     except AnatError as exc:
         print(f'anat_experiment: {exc}', file=sys.stderr)

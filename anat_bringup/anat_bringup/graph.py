@@ -30,30 +30,90 @@ from anat_trajectory.trajectory_params import TRAJECTORY_SPEC
 
 #: 'lockstep': the plant owns the simulation time (/clock); 'realtime': the wall clock.
 MODES = ('lockstep', 'realtime')
+#: How the nodes share processes (each process spins one executor):
+#: 'composed': the 1 kHz loop, plant and controller, in one process (as ros2_control runs
+#: hardware and controllers), the reference pipeline, IK and trajectory, in another, so
+#: that on two cores the loop has one to itself; 'one_process': all four in one;
+#: 'processes': one process per node, as ``ros2 run`` starts them.
+LAYOUTS = ('composed', 'processes', 'one_process')
+#: The executable that composes nodes into one process.
+GRAPH_EXECUTABLE = 'anat_graph'
 
 
 @dataclass(frozen=True)
 class GraphNode:
-    """One node of the graph: its name, package, executable, module and parameter spec."""
+    """One node of the graph: name, package, executable, module, node class and spec."""
 
     name: str
     package: str
     executable: str
     module: str
+    node_class: str
     spec: NodeSpec[Any]
 
 
 #: In start order: the loop first, the trajectory last (its timeline starts the motion).
 NODES: tuple[GraphNode, ...] = (
     GraphNode('anat_mock_plant', 'anat_hw_bridge', 'anat_mock_plant',
-              'anat_hw_bridge.mock_plant_node', MOCK_PLANT_SPEC),
+              'anat_hw_bridge.mock_plant_node', 'MockPlantNode', MOCK_PLANT_SPEC),
     GraphNode('anat_controller', 'anat_control', 'anat_controller',
-              'anat_control.controller_node', CONTROLLER_SPEC),
-    GraphNode('anat_ik', 'anat_control', 'anat_ik', 'anat_control.ik_node', IK_SPEC),
+              'anat_control.controller_node', 'ControllerNode', CONTROLLER_SPEC),
+    GraphNode('anat_ik', 'anat_control', 'anat_ik', 'anat_control.ik_node', 'IkNode',
+              IK_SPEC),
     GraphNode('anat_rectangle_trajectory', 'anat_trajectory', 'anat_rectangle_trajectory',
-              'anat_trajectory.trajectory_node', TRAJECTORY_SPEC),
+              'anat_trajectory.trajectory_node', 'RectangleTrajectoryNode',
+              TRAJECTORY_SPEC),
 )
 PLANT, CONTROLLER, IK, TRAJECTORY = (n.name for n in NODES)
+
+
+@dataclass(frozen=True)
+class ProcessGroup:
+    """The nodes one process runs; ``name`` names the process (and its log)."""
+
+    name: str
+    nodes: tuple[GraphNode, ...]
+
+    @property
+    def composed(self) -> bool:
+        """Whether the process is an ``anat_graph`` of several nodes."""
+        return len(self.nodes) > 1
+
+    @property
+    def runs_loop(self) -> bool:
+        """Whether the process runs the 1 kHz loop (the plant or the controller)."""
+        return any(node.name in (PLANT, CONTROLLER) for node in self.nodes)
+
+    def options(self, executor: str, loop_priority: int = 0, loop_cpus: str = '',
+                other_cpus: str = '') -> list[str]:
+        """The process options: the executor; the loop's SCHED_FIFO priority and CPUs.
+
+        ``loop_cpus`` and ``other_cpus`` are CPU lists ('' for no pinning) for the
+        processes that run the loop and for the others.
+        """
+        options = ['--executor', executor]
+        if loop_priority and self.runs_loop:
+            options += ['--priority', str(loop_priority)]
+        cpus = loop_cpus if self.runs_loop else other_cpus
+        if cpus:
+            options += ['--cpus', cpus]
+        return options
+
+    def command(self) -> tuple[str, list[str]]:
+        """The Python module to run and its options (before the executor's)."""
+        if self.composed:
+            return 'anat_bringup.graph_cli', ['--nodes', ','.join(n.name for n in self.nodes)]
+        return self.nodes[0].module, []
+
+
+def process_groups(layout: str) -> tuple[ProcessGroup, ...]:
+    """The processes of ``layout``, in start order (see :data:`LAYOUTS`)."""
+    check_layout(layout)
+    if layout == 'processes':
+        return tuple(ProcessGroup(n.name, (n,)) for n in NODES)
+    if layout == 'one_process':
+        return (ProcessGroup(GRAPH_EXECUTABLE, NODES),)
+    return (ProcessGroup('anat_loop', NODES[:2]), ProcessGroup('anat_reference', NODES[2:]))
 
 
 @dataclass(frozen=True)
@@ -102,22 +162,58 @@ class GraphPlan:
             return [('/clock', f'{self.namespace}/clock')]
         return []
 
-    def launch_entries(self, shipped_config: Callable[[str, str], str]) -> list[dict[str, Any]]:
-        """Keyword arguments of one ``launch_ros.actions.Node`` per node, in start order.
+    def launch_entries(self, shipped_config: Callable[[str, str], str], *,
+                       layout: str = 'processes', executor: str = 'events',
+                       loop_priority: int = 0, generated_file: str | None = None
+                       ) -> list[dict[str, Any]]:
+        """Keyword arguments of the ``launch_ros.actions.Node`` actions of ``layout``.
 
+        One entry per process of :func:`process_groups`, in start order.
         ``shipped_config(package, node)`` gives the path of a node's installed config
-        YAML; the user's file and then the graph's settings override it.
+        YAML; the user's file and then the graph's settings override it. A process of
+        several nodes is an ``anat_graph`` entry; it needs the graph's settings as a
+        file, ``generated_file`` (:meth:`parameter_file` written out), since they differ
+        per node. The processes of the loop ask for SCHED_FIFO ``loop_priority`` (0: no).
         """
+        user = [str(self.params_file)] if self.params_file is not None else []
         entries = []
-        for node in NODES:
-            parameters: list[Any] = [shipped_config(node.package, node.name)]
-            if self.params_file is not None:
-                parameters.append(str(self.params_file))
-            parameters.append(dict(self.overrides[node.name]))
-            entries.append({'package': node.package, 'executable': node.executable,
-                            'name': node.name, 'namespace': self.namespace,
-                            'parameters': parameters, 'remappings': self.remappings()})
+        for group in process_groups(layout):
+            options = group.options(executor, loop_priority)
+            if not group.composed:
+                node = group.nodes[0]
+                entries.append({'package': node.package, 'executable': node.executable,
+                                'name': node.name, 'namespace': self.namespace,
+                                'arguments': options,
+                                'parameters': [shipped_config(node.package, node.name), *user,
+                                               dict(self.overrides[node.name])],
+                                'remappings': self.remappings()})
+                continue
+            if generated_file is None:
+                raise ConfigError(f'the {layout} layout needs generated_file, the graph '
+                                  'settings written out by parameter_file()')
+            shipped = [shipped_config(node.package, node.name) for node in group.nodes]
+            # No 'name': in one process it would rename every node to it.
+            entries.append({'package': 'anat_bringup', 'executable': GRAPH_EXECUTABLE,
+                            'namespace': self.namespace,
+                            'arguments': [*group.command()[1], *options],
+                            'parameters': [*shipped, *user, generated_file],
+                            'remappings': self.remappings()})
         return entries
+
+
+def check_layout(layout: str) -> str:
+    """``layout`` if it is one of :data:`LAYOUTS`; ConfigError listing them otherwise."""
+    if layout not in LAYOUTS:
+        raise ConfigError(f'layout {layout!r} must be one of {list(LAYOUTS)}')
+    return layout
+
+
+def node_named(name: str) -> GraphNode:
+    """The graph node called ``name``; ConfigError listing the names otherwise."""
+    for node in NODES:
+        if node.name == name:
+            return node
+    raise ConfigError(f'node {name!r} is not one of {[n.name for n in NODES]}')
 
 
 def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int | None = None,

@@ -1,16 +1,22 @@
 """The simulated rectangle experiment as a ROS 2 launch graph (real Jazzy installs).
 
     ros2 launch anat_bringup anat_experiment.launch.py mode:=lockstep namespace:=anat1
+    ros2 launch anat_bringup anat_experiment.launch.py layout:=processes executor:=single
 
 The same graph as ``anat_experiment``, from the same definition
 (:func:`anat_bringup.graph.plan_graph`): the same four nodes, each with its package's
 config/ YAML, then ``params_file`` if given, then the graph's settings, among them the
 solved start configuration of the mock plant (the tool on the rectangle's start corner).
-In lockstep the mock plant publishes /clock and the other nodes use it.
+In lockstep the mock plant publishes /clock and the other nodes use it. ``layout``:
+'composed' (default) runs the plant and the controller in one ``anat_graph`` process and
+the IK and the trajectory in another, 'one_process' all four in one, 'processes' one
+process per node.
 """
 
 import os
+import tempfile
 
+import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -34,7 +40,20 @@ def _nodes(context, *args, **kwargs):
                       laps=int(laps) if laps else None,
                       namespace=LaunchConfiguration('namespace').perform(context),
                       params_file=params_file or None)
-    return [Node(**entry) for entry in plan.launch_entries(_shipped_config)]
+    layout = LaunchConfiguration('layout').perform(context)
+    generated = None
+    if layout != 'processes':  # per-node settings in one process: as a parameters file
+        with tempfile.NamedTemporaryFile('w', prefix='anat_graph_', suffix='.yaml',
+                                         delete=False) as handle:
+            yaml.safe_dump(plan.parameter_file(), handle, sort_keys=False)
+        generated = handle.name
+    priority = int(LaunchConfiguration('loop_priority').perform(context) or 0)
+    if plan.mode == 'lockstep':  # no deadline: a real-time priority would starve the rest
+        priority = 0
+    entries = plan.launch_entries(_shipped_config, layout=layout,
+                                  executor=LaunchConfiguration('executor').perform(context),
+                                  loop_priority=priority, generated_file=generated)
+    return [Node(**entry) for entry in entries]
 
 
 def generate_launch_description():
@@ -48,5 +67,12 @@ def generate_launch_description():
                               description="laps of the rectangle ('' = the parameters')"),
         DeclareLaunchArgument('params_file', default_value='',
                               description='ROS parameters YAML applied to the nodes'),
+        DeclareLaunchArgument('layout', default_value='composed',
+                              description="'composed', 'one_process' or 'processes'"),
+        DeclareLaunchArgument('executor', default_value='events',
+                              description="'events' (EventsExecutor) or 'single'"),
+        DeclareLaunchArgument('loop_priority', default_value='50',
+                              description='SCHED_FIFO priority of the loop processes in '
+                              'real time, 0: none'),
         OpaqueFunction(function=_nodes),
     ])

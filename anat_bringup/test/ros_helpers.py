@@ -104,3 +104,15 @@ def probe(domain_id: int, *args: str, timeout: float = 60.0) -> subprocess.Compl
     """Run the separate probe process (``ros_probe.py``)."""
     return run([str(HERE / 'ros_probe.py'), *args], domain_id, timeout)
 
+
+def leftover_processes(marker: str) -> list[str]:
+    """Command lines of running processes that mention ``marker`` (a run's folder)."""
+    found = []
+    for cmdline in Path('/proc').glob('[0-9]*/cmdline'):
+        try:
+            args = cmdline.read_bytes().replace(b'\0', b' ').decode(errors='replace')
+        except OSError:
+            continue
+        if marker in args:
+            found.append(args)
+    return found

@@ -66,23 +66,33 @@ def record(seconds: float, out: str) -> None:
     types: dict[str, str] = {}
 
     def keeper(name: str):
-        def callback(msg: Any) -> None:
+        def callback(msg: Any) -> None:  # keep up with the graph: convert at the end
             if len(got[name]) < KEEP or name == '/diagnostics':
-                got[name].append(message_to_dict(msg))
+                got[name].append(msg)
         return callback
 
+    subscriptions = {}
     for name, msg_type in TOPICS.items():
         qos: Any = 10
         if name == 'workspace_path':
             qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        node.create_subscription(msg_type, name, keeper(name), qos)
+        subscriptions[name] = node.create_subscription(msg_type, name, keeper(name), qos)
     deadline = time.monotonic() + seconds
+    look = 0.0
     while time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
-    for name, topic_types in node.get_topic_names_and_types():
-        types[name] = topic_types[0]
+        for name in [n for n, sub in subscriptions.items()
+                     if len(got[n]) >= KEEP and n != '/diagnostics']:
+            # Enough of a 1 kHz topic: its flow would only slow the probe down, and a
+            # probe that falls behind loses the slower streams it is still reading.
+            node.destroy_subscription(subscriptions.pop(name))
+        if time.monotonic() > look:  # the graph may end before the window does
+            look = time.monotonic() + 0.25
+            for name, topic_types in node.get_topic_names_and_types():
+                types[name] = topic_types[0]
+    messages = {name: [message_to_dict(m) for m in kept] for name, kept in got.items()}
     with open(out, 'w', encoding='utf-8') as f:
-        json.dump({'messages': got, 'types': types}, f)
+        json.dump({'messages': messages, 'types': types}, f)
     node.destroy_node()
 
 
@@ -111,14 +121,16 @@ def graph(seconds: float, out: str) -> None:
     """Write the topics and, per topic, the namespaces of the nodes that publish it."""
     node = Node('anat_test_graph')
     deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.1)
-    result = {}
-    for name, _ in node.get_topic_names_and_types():
-        result[name] = sorted(f'{i.node_namespace}|{i.node_name}'
-                              for i in node.get_publishers_info_by_topic(name))
+    result: dict[str, set[str]] = {}
+    while time.monotonic() < deadline:  # looked at all along: a graph may end early
+        rclpy.spin_once(node, timeout_sec=0.25)
+        for name, _ in node.get_topic_names_and_types():
+            result.setdefault(name, set()).update(
+                f'{i.node_namespace}|{i.node_name}'
+                for i in node.get_publishers_info_by_topic(name)
+                if i.node_name != '_NODE_NAME_UNKNOWN_')  # not discovered in full yet
     with open(out, 'w', encoding='utf-8') as f:
-        json.dump(result, f)
+        json.dump({name: sorted(found) for name, found in result.items()}, f)
     node.destroy_node()
 
 

@@ -12,7 +12,16 @@ import pytest
 import yaml
 
 from anat_bringup.experiment_cli import choose_domain_id
-from anat_bringup.graph import CONTROLLER, NODES, PLANT, TRAJECTORY, plan_graph
+from anat_bringup.graph import (
+    CONTROLLER,
+    IK,
+    LAYOUTS,
+    NODES,
+    PLANT,
+    TRAJECTORY,
+    plan_graph,
+    process_groups,
+)
 from anat_description.errors import ConfigError, UnreachableTarget
 from anat_description.model import AnatModel, load_model
 from anat_trajectory.rectangle import Rectangle
@@ -145,8 +154,10 @@ def test_launch_file_starts_the_plan_of_anat_experiment(monkeypatch, tmp_path):
     """The launch file starts the four nodes, the plant at anat_experiment's start state."""
     path = params_file(tmp_path, {'lap_duration': 4.0})
     nodes = launch_nodes(monkeypatch, {'mode': 'lockstep', 'namespace': '/anat1',
-                                       'params_file': str(path)})
+                                       'params_file': str(path), 'layout': 'processes',
+                                       'executor': 'single', 'loop_priority': '0'})
     assert [n['name'] for n in nodes] == [n.name for n in NODES]
+    assert all(n['arguments'] == ['--executor', 'single'] for n in nodes)
     experiment = plan_graph('lockstep', namespace='/anat1', params_file=path, recorders=1)
     for launched, node in zip(nodes, NODES, strict=True):
         scripts = [ep.name for ep in metadata.distribution(node.package).entry_points
@@ -167,9 +178,53 @@ def test_launch_file_starts_the_plan_of_anat_experiment(monkeypatch, tmp_path):
     assert nodes[3]['parameters'][2]['wait_for_subscribers'] == 1  # no recorder here
 
 
-def test_launch_defaults_are_realtime_without_a_file(monkeypatch):
-    """Without arguments the launch file runs the real-time graph from the shipped configs."""
-    nodes = launch_nodes(monkeypatch, {})
-    assert all(len(n['parameters']) == 2 for n in nodes)
-    assert nodes[0]['parameters'][1]['mode'] == 'realtime'
-    assert nodes[0]['remappings'] == []
+def test_launch_defaults_are_realtime_composed_without_a_file(monkeypatch):
+    """Without arguments: real time, composed, EventsExecutor, the loop at FIFO 50.
+
+    Two anat_graph processes, the loop (plant, controller) and the reference pipeline
+    (IK, trajectory); neither has a 'name' (it would rename every node in it). Each
+    gets its nodes' shipped configs and the graph's per-node settings as a file keyed
+    by node name.
+    """
+    loop, reference = launch_nodes(monkeypatch, {})
+    scripts = [ep.name for ep in metadata.distribution('anat_bringup').entry_points
+               if ep.group == 'console_scripts']
+    assert 'anat_graph' in scripts
+    for entry in (loop, reference):
+        assert entry['package'] == 'anat_bringup' and entry['executable'] == 'anat_graph'
+        assert 'name' not in entry and entry['remappings'] == []
+    assert loop['arguments'] == ['--nodes', f'{PLANT},{CONTROLLER}', '--executor', 'events',
+                                 '--priority', '50']
+    assert reference['arguments'] == ['--nodes', f'{IK},{TRAJECTORY}', '--executor', 'events']
+    assert loop['parameters'][:2] == [f'/share/{n.package}/config/{n.name}.yaml'
+                                      for n in NODES[:2]]
+    generated = loop['parameters'][-1]
+    assert reference['parameters'][-1] == generated
+    try:
+        settings = yaml.safe_load(Path(generated).read_text())
+    finally:
+        Path(generated).unlink()
+    assert settings == plan_graph('realtime').parameter_file()
+    assert settings[f'/**/{PLANT}']['ros__parameters']['mode'] == 'realtime'
+
+
+def test_process_groups_of_each_layout():
+    """composed: loop | reference pipeline; one_process: all; processes: one each."""
+    names = {layout: [[n.name for n in g.nodes] for g in process_groups(layout)]
+             for layout in LAYOUTS}
+    assert names['composed'] == [[PLANT, CONTROLLER], [IK, TRAJECTORY]]
+    assert names['one_process'] == [[PLANT, CONTROLLER, IK, TRAJECTORY]]
+    assert names['processes'] == [[PLANT], [CONTROLLER], [IK], [TRAJECTORY]]
+    loop, reference = process_groups('composed')
+    assert loop.command() == ('anat_bringup.graph_cli', ['--nodes', f'{PLANT},{CONTROLLER}'])
+    assert loop.options('single', 50) == ['--executor', 'single', '--priority', '50']
+    assert reference.options('single', 50) == ['--executor', 'single']  # not the loop
+    assert process_groups('processes')[2].command() == ('anat_control.ik_node', [])
+
+
+def test_composed_layout_needs_the_generated_file():
+    """The composed entry refuses to be built without the per-node settings file."""
+    with pytest.raises(ConfigError, match='the composed layout needs generated_file'):
+        plan_graph('realtime').launch_entries(lambda p, n: '', layout='composed')
+    with pytest.raises(ConfigError, match=r"layout 'one' must be one of \['composed', "):
+        plan_graph('realtime').launch_entries(lambda p, n: '', layout='one')

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -17,7 +18,15 @@ from anat_bringup.simulation import run_offline, simulation_config
 from anat_description.model import load_model
 from anat_description.parameters import AnatParameters
 
-from ros_helpers import experiment, new_domain_id, node_args, probe, ros_env, started
+from ros_helpers import (
+    experiment,
+    leftover_processes,
+    new_domain_id,
+    node_args,
+    probe,
+    ros_env,
+    started,
+)
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE / 'data'
@@ -46,28 +55,16 @@ def short_lap(tmp_path: Path, name: str, lap: float, start_delay: float = 0.5,
     return path
 
 
-def leftover_processes(marker: str) -> list[str]:
-    """Command lines of running processes that mention ``marker`` (a run's folder)."""
-    found = []
-    for cmdline in Path('/proc').glob('[0-9]*/cmdline'):
-        try:
-            args = cmdline.read_bytes().replace(b'\0', b' ').decode(errors='replace')
-        except OSError:
-            continue
-        if marker in args:
-            found.append(args)
-    return found
-
-
-def close(a: dict, b: dict, keys: tuple[str, ...], rel: float) -> list[str]:
-    """The keys whose values differ by more than ``rel`` (numbers, lists of numbers)."""
+def close(a: dict, b: dict, keys: tuple[str, ...], rel: float, abs_: float = 1e-300
+          ) -> list[str]:
+    """The keys whose values differ by more than ``rel`` and ``abs_`` (numbers, lists)."""
     differ = []
     for key in keys:
         x, y = a[key], b[key]
         if isinstance(x, list) and x and isinstance(x[0], float):
-            same = x == pytest.approx(y, rel=rel, abs=1e-300)
+            same = x == pytest.approx(y, rel=rel, abs=abs_)
         elif isinstance(x, float):
-            same = x == pytest.approx(y, rel=rel, abs=1e-300)
+            same = x == pytest.approx(y, rel=rel, abs=abs_)
         else:
             same = x == y
         if not same:
@@ -79,7 +76,10 @@ def test_lockstep_tracks_as_before_the_split_and_as_offline(tmp_path):
     """Lockstep over four processes: the metrics of before the package split, and offline's.
 
     ``data/metrics_1lap_before_split.json`` is the run's metrics.json from before the
-    move (domain_id aside); the offline loop runs the same timeline in this process.
+    move (domain_id aside). The faster cores of since then (the IK's 3 x 3 solve, the
+    batched RNEA, the plant's RK4 tableau) round differently, by ~1e-15: the metrics
+    must stay within 1e-9 [rad, m] of those. The offline loop runs the same timeline in
+    this process, with the same cores: equal to 1e-12.
     """
     domain = new_domain_id()
     result, metrics = experiment(tmp_path / 'run', domain, '--mode', 'lockstep', '--laps', '1')
@@ -91,7 +91,8 @@ def test_lockstep_tracks_as_before_the_split_and_as_offline(tmp_path):
     assert not leftover_processes(str(tmp_path / 'run'))  # it stopped what it started
     before = json.loads((DATA / 'metrics_1lap_before_split.json').read_text())
     assert set(before) - {'domain_id'} <= set(metrics)
-    assert not close(metrics, before, tuple(k for k in before if k != 'domain_id'), 1e-9)
+    assert not close(metrics, before, tuple(k for k in before if k != 'domain_id'), 0.0, 1e-9)
+    assert not close(metrics, before, tuple(k for k in before if k != 'domain_id'), 1e-6)
     # No sensor effects: the true state is the measured one.
     assert metrics['max_abs_joint_error_true_rad'] == metrics['max_abs_joint_error_rad']
     plan = plan_graph('lockstep', laps=1)
@@ -112,9 +113,11 @@ def scenario_file(tmp_path: Path, lap: float) -> Path:
 def test_lockstep_with_noise_repeats_exactly_and_agrees_with_offline(tmp_path):
     """Seeded noise, quantization, a 20 % heavier plant: two lockstep runs are identical.
 
-    The second run shares the machine with a process that keeps one core busy; the
-    first gets its domain only from an exported ROS_DOMAIN_ID. The offline loop on the
-    same parameter file gives the same figures, measured and true.
+    The first runs composed (the default: one anat_graph process, EventsExecutor) and
+    gets its domain only from an exported ROS_DOMAIN_ID; the second runs one process per
+    node on the SingleThreadedExecutor and shares the machine with a process that keeps
+    one core busy. The offline loop on the same parameter file gives the same figures,
+    measured and true.
     """
     domain = new_domain_id()
     params = scenario_file(tmp_path, 3.0)
@@ -126,11 +129,13 @@ def test_lockstep_with_noise_repeats_exactly_and_agrees_with_offline(tmp_path):
                            start_new_session=True)
     try:
         second, m2 = experiment(tmp_path / 'run2', domain, '--mode', 'lockstep', '--params',
-                                str(params))
+                                str(params), '--layout', 'processes', '--executor', 'single')
     finally:
         hog.kill()
         hog.wait()
     assert second.returncode == 0, second.stdout + second.stderr
+    assert (m1['layout'], m1['executor'], m2['layout'], m2['executor']) == (
+        'composed', 'events', 'processes', 'single')
     assert {k: m2[k] for k in SAME_KEYS + TRUE_KEYS} == {k: m1[k] for k in SAME_KEYS + TRUE_KEYS}
     for m in (m1, m2):  # every tick recorded, measured and true, so the figures compare
         assert m['ticks'] == m['expected_ticks'] == m['true_samples'], m
@@ -153,17 +158,43 @@ def test_exported_domain_id_is_checked(tmp_path):
     assert 'ROS_DOMAIN_ID = 300 must be in [0, 232]' in result.stderr
 
 
-def test_realtime_runs_at_its_rate_and_tracks(tmp_path):
-    """Real time at 250 Hz: >= 90 % of the ticks happen and joint errors stay < 0.02."""
+def test_realtime_holds_1khz_composed_and_tracks(tmp_path):
+    """Real time at 1 kHz, composed (the default): the loop holds its rate and tracks.
+
+    Bounds loose enough for a loaded CI machine (``make bench`` shows the floors): the
+    plant saw >= 80 % of its periods answered in time and a median command latency
+    under 1 ms; >= 80 % of the ticks were recorded; joint errors < 0.02 rad.
+    """
     domain = new_domain_id()
     params = short_lap(tmp_path, 'rt', 4.0, start_delay=2.0)
-    result, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--rate',
-                                 '250', '--params', str(params))
+    result, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--params',
+                                 str(params))
     assert result.returncode == 0, result.stdout + result.stderr
-    assert metrics['control_rate_hz'] == 250.0 and metrics['mode'] == 'realtime'
-    assert metrics['ticks'] >= 0.9 * metrics['expected_ticks'], metrics
+    assert metrics['control_rate_hz'] == 1000.0 and metrics['mode'] == 'realtime'
+    assert metrics['layout'] == 'composed' and metrics['executor'] == 'events'
+    assert set(metrics['cpu_fraction']) == {'anat_loop', 'anat_reference'}
+    loop = metrics['loop']
+    assert loop['periods'] >= 4000 and loop['on_time_fraction'] >= 0.8, loop
+    assert 0.0 < loop['command_latency_p50_ms'] < 1.0, loop
+    assert metrics['ticks'] >= 0.8 * metrics['expected_ticks'], metrics
     assert max(metrics['max_abs_joint_error_rad']) < 0.02, metrics
     assert metrics['max_workspace_error_m'] < 0.01, metrics
+    assert 0.9 < metrics['real_time_factor'] < 1.1, metrics
+
+
+def test_realtime_processes_layout_at_250hz(tmp_path):
+    """One process per node, the SingleThreadedExecutor, 250 Hz: it runs and tracks."""
+    domain = new_domain_id()
+    params = short_lap(tmp_path, 'rt', 3.0, start_delay=2.0)
+    result, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--rate',
+                                 '250', '--params', str(params), '--layout', 'processes',
+                                 '--executor', 'single')
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert metrics['control_rate_hz'] == 250.0 and metrics['layout'] == 'processes'
+    assert len(metrics['cpu_fraction']) == 4
+    assert metrics['loop']['on_time_fraction'] >= 0.8, metrics['loop']
+    assert metrics['ticks'] >= 0.8 * metrics['expected_ticks'], metrics
+    assert max(metrics['max_abs_joint_error_rad']) < 0.02, metrics
 
 
 def test_two_robots_in_two_namespaces_do_not_cross_talk(tmp_path):
@@ -205,14 +236,20 @@ def test_two_robots_in_two_namespaces_do_not_cross_talk(tmp_path):
 
 
 def test_every_topic_carries_what_it_says(tmp_path):
-    """A separate subscriber sees each topic with its type, names, stamps and content."""
+    """A separate subscriber sees each topic with its type, names, stamps and content.
+
+    The motion waits for the probe (``--wait-for-listeners 1``), so that it sees the
+    reference streams from their first point; two laps give the loop's topics time to be
+    discovered on a loaded machine.
+    """
     domain = new_domain_id()
     params = short_lap(tmp_path, 'topics', 2.0)
-    box: dict[str, tuple] = {}
+    box: dict[str, Any] = {}
     runner = threading.Thread(target=lambda: box.update(run=experiment(
-        tmp_path / 'run', domain, '--mode', 'lockstep', '--params', str(params))))
+        tmp_path / 'run', domain, '--mode', 'lockstep', '--params', str(params), '--laps',
+        '2', '--wait-for-listeners', '1')))
     runner.start()
-    seen = probe(domain, 'record', '12', str(tmp_path / 'seen.json'))
+    seen = probe(domain, 'record', '16', str(tmp_path / 'seen.json'))
     runner.join()
     assert box['run'][0].returncode == 0, box['run'][0].stderr
     assert seen.returncode == 0, seen.stderr
@@ -238,7 +275,8 @@ def test_every_topic_carries_what_it_says(tmp_path):
     check_joint_states(got['joint_states'])
     check_effort_command(got['effort_command'], got['joint_states'])
     check_tool_position(got['tool_position'])
-    check_tracking_error(got['anat_controller/tracking_error'])
+    check_tracking_error(got['anat_controller/tracking_error'],
+                         ns(got['workspace_path'][0]['header']['stamp']))
     check_diagnostics(got['/diagnostics'])
 
 
@@ -248,19 +286,28 @@ def ns(stamp: dict) -> int:
 
 
 def check_workspace_reference(messages: list[dict]) -> None:
-    """Points on the 1 ms grid, increasing, each with position, velocity, acceleration."""
+    """Points on the 1 ms grid, increasing, each with position, velocity, acceleration.
+
+    Within a message the points are consecutive; between messages the probe, a depth-10
+    reader like ``ros2 topic echo``, may have dropped some on a loaded machine, so there
+    the points need only stay on the grid and in order.
+    """
     times = []
     for msg in messages:
         assert msg['joint_names'] == ['tool']
         assert msg['header']['frame_id'] == 'base_link'
+        inner = []
         for point in msg['points']:
-            times.append(ns(msg['header']['stamp']) + ns(point['time_from_start']))
+            inner.append(ns(msg['header']['stamp']) + ns(point['time_from_start']))
             assert len(point['transforms']) == len(point['velocities']) == 1
             assert len(point['accelerations']) == 1
             p = point['transforms'][0]['translation']
             assert 0.2 < p['x'] < 0.5 and abs(p['y']) < 0.2 and 0.1 < p['z'] < 0.4
+        assert np.all(np.diff(inner) == 1_000_000), 'a message holds consecutive points'
+        times += inner
     steps = np.diff(times)
-    assert np.all(steps == 1_000_000), 'points must lie on the 1 ms grid, in order'
+    assert np.all(steps > 0) and np.all(steps % 1_000_000 == 0), 'on the 1 ms grid, in order'
+    assert np.mean(steps == 1_000_000) > 0.9  # and mostly without a gap
 
 
 def check_path(path: dict) -> None:
@@ -268,7 +315,7 @@ def check_path(path: dict) -> None:
     assert path['header']['frame_id'] == 'base_link'
     stamps = [ns(p['header']['stamp']) for p in path['poses']]
     assert len(stamps) > 10 and bool(np.all(np.diff(stamps) >= 0))
-    assert stamps[-1] - stamps[0] == pytest.approx(2.5e9, abs=1e6)  # delay + one lap
+    assert stamps[-1] - stamps[0] == pytest.approx(4.5e9, abs=1e6)  # delay + two laps
 
 
 def check_joint_reference(messages: list[dict]) -> None:
@@ -318,14 +365,19 @@ def check_tool_position(messages: list[dict]) -> None:
         assert p['x'] - p['z'] == pytest.approx(0.40 - 0.25, abs=1e-3)
 
 
-def check_tracking_error(messages: list[dict]) -> None:
-    """Per-joint error q_d - q, its rate and the torque, one message per tick."""
+def check_tracking_error(messages: list[dict], begin_ns: int) -> None:
+    """Per-joint error q_d - q, its rate and the torque, one message per tick.
+
+    The error is small once the motion has begun (``begin_ns``, the path's stamp);
+    before it the controller holds the start pose while the IK starts.
+    """
     stamps = []
     for msg in messages:
         assert msg['name'] == JOINTS
         assert len(msg['position']) == len(msg['velocity']) == len(msg['effort']) == 5
-        assert max(abs(e) for e in msg['position']) < 1e-3
         stamps.append(ns(msg['header']['stamp']))
+        if stamps[-1] >= begin_ns:
+            assert max(abs(e) for e in msg['position']) < 1e-3
     assert np.all(np.diff(stamps) >= 0)
 
 

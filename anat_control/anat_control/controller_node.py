@@ -1,9 +1,13 @@
 """ROS 2 node: the hierarchical torque controller, eqs. (18)-(19), n down to 1.
 
-realtime: a timer at ``rate`` on the ROS clock; each tick uses the newest joint_states
-and the joint reference at the node's own current time. lockstep: each joint_states
-message is answered with the command for its stamp, as soon as the reference for that
-stamp is held, so a run does not depend on machine load.
+realtime: with ``trigger`` 'state' (the default) each joint_states is answered on
+arrival, with the joint reference at the node's own current time, so the plant or the
+hardware sets the pace and a command follows each measurement within one transport; a
+timer at ``rate`` only counts the periods without a fresh state. With 'timer' the timer
+ticks and uses the newest joint_states. The command carries the stamp of the
+joint_states it answers. lockstep: each joint_states message is answered with the
+command for its stamp, as soon as the reference for that stamp is held, so a run does
+not depend on machine load.
 
 Safe output: a torque leaves only through the checked, effort-limited output stage. With
 no fresh reference the controller holds the last reference position (or the first
@@ -14,9 +18,8 @@ takes over.
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import Point, PointStamped
+from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -25,7 +28,6 @@ from trajectory_msgs.msg import JointTrajectory
 
 from anat_control.controller_params import CONTROLLER_SPEC, ControllerConfig
 from anat_control.laws import TorqueOutput, make_law
-from anat_control.reference_buffer import ReferencePoint
 from anat_control.tick_policy import ControllerTickPolicy, Tick, TickKind
 from anat_description.errors import InvalidInput
 from anat_ros_util.diagnostics import OK, WARN, DiagnosticsPublisher
@@ -34,6 +36,11 @@ from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import RECORD_QOS, REFERENCE_QOS, STATE_QOS
+from anat_ros_util.stamps import NS_PER_S, set_stamp, steady_ns
+
+
+def _zeros(n: int) -> list[float]:
+    return [0.0] * n
 
 
 class ControllerNode(Node):
@@ -49,14 +56,21 @@ class ControllerNode(Node):
                                             self.config.gains), self.anat.model)
         self.policy = ControllerTickPolicy(self.anat.nq, self.config.mode,
                                            int(self.config.state_timeout * 1e9),
-                                           int(self.config.reference_timeout * 1e9))
+                                           int(self.config.reference_timeout * 1e9),
+                                           self.config.trigger)
         self.params.on_change(self._apply)
+        # Warm the law's first-call paths (buffers, Pinocchio's pool) before the loop.
+        neutral = self.anat.neutral()
+        self.output.compute(neutral, neutral * 0.0, neutral, neutral * 0.0, neutral * 0.0)
         self.fk_data = self.anat.model.createData()
         self.names = list(self.anat.joint_names)
         self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0, 'refused': 0}
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
 
+        self.command_msg = JointState(name=self.names)
+        self.error_msg = JointState(name=self.names)
+        self.tool_msg = PointStamped(header=Header(frame_id=self.config.frame_id))
         self.command_pub = self.create_publisher(JointState, 'effort_command', STATE_QOS)
         self.tool_pub = self.create_publisher(PointStamped, 'tool_position', RECORD_QOS)
         self.error_pub = self.create_publisher(JointState, '~/tracking_error', RECORD_QOS)
@@ -87,47 +101,58 @@ class ControllerNode(Node):
             self.counts['refused'] += 1
             self.get_logger().error(f'joint_states refused: {exc}', throttle_duration_sec=5.0)
             return
-        tick = self.policy.on_state(Time.from_msg(msg.header.stamp).nanoseconds, q, v)
+        now_ns = self.get_clock().now().nanoseconds if self.policy.on_arrival else None
+        tick = self.policy.on_state(Time.from_msg(msg.header.stamp).nanoseconds, q, v, now_ns)
         if tick is not None:
-            self._command(tick)
+            self._count_or_command(tick)
 
     def _on_reference(self, msg: JointTrajectory) -> None:
+        names = tuple(msg.joint_names)
         try:
-            index = [self.anat.index(name) for name in msg.joint_names]
-            if sorted(index) != list(range(self.anat.nq)):
-                raise InvalidInput(f'joint_reference names {list(msg.joint_names)}; expected '
+            order = self.anat.reorder(names, np.arange(len(names), dtype=float)).astype(int)
+            if len(names) != self.anat.nq:
+                raise InvalidInput(f'joint_reference names {list(names)}; expected '
                                    f'{self.names}')
         except InvalidInput as exc:
             self.counts['refused'] += 1
             self.get_logger().error(f'joint_reference refused: {exc}',
                                     throttle_duration_sec=5.0)
             return
-        base = Time.from_msg(msg.header.stamp).nanoseconds
-        for point in msg.points:
-            if len(point.positions) != len(index):
-                self.counts['refused'] += 1
-                self.get_logger().error('joint_reference point without one position per '
-                                        'joint refused', throttle_duration_sec=5.0)
-                continue
-            arrays = []
-            for field in (point.positions, point.velocities, point.accelerations):
-                values = np.zeros(self.anat.nq)  # velocities, accelerations: 0 if absent
-                if len(field) == len(index):
-                    values[index] = field
-                arrays.append(values)
-            t_ns = base + Duration.from_msg(point.time_from_start).nanoseconds
-            try:
-                self.policy.add_reference(ReferencePoint(t_ns, *arrays))
-            except InvalidInput as exc:
-                self.counts['refused'] += 1
-                self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+        n = self.anat.nq
+        points = [p for p in msg.points if len(p.positions) == n]
+        if len(points) < len(msg.points):
+            self.counts['refused'] += len(msg.points) - len(points)
+            self.get_logger().error('joint_reference point without one position per '
+                                    'joint refused', throttle_duration_sec=5.0)
+        if points:
+            # One array per field for the whole message; velocities and accelerations
+            # are 0 where a point has none. Columns in message order -> model order.
+            q = np.array([p.positions for p in points], dtype=float)[:, order]
+            v, a = (np.array([getattr(p, f) if len(getattr(p, f)) == n else _zeros(n)
+                              for p in points], dtype=float)[:, order]
+                    for f in ('velocities', 'accelerations'))
+            base = Time.from_msg(msg.header.stamp).nanoseconds
+            times = [base + p.time_from_start.sec * NS_PER_S + p.time_from_start.nanosec
+                     for p in points]
+            refused = self.policy.add_references(times, q, v, a)
+            if refused:
+                self.counts['refused'] += refused
+                self.get_logger().error(f'{refused} joint_reference points with non-finite '
+                                        'values refused', throttle_duration_sec=5.0)
         tick = self.policy.poll()
         if tick is not None:
             self._command(tick)
 
     # Ticks -----------------------------------------------------------------------
     def _on_timer(self) -> None:
-        tick = self.policy.on_timer(self.get_clock().now().nanoseconds)
+        now_ns = self.get_clock().now().nanoseconds
+        if self.policy.on_arrival:  # the states tick; this only counts their absence
+            if self.policy.stale(now_ns):
+                self.counts['no_state'] += 1
+            return
+        self._count_or_command(self.policy.on_timer(now_ns))
+
+    def _count_or_command(self, tick: Tick) -> None:
         if tick.kind is TickKind.NO_STATE:
             self.counts['no_state'] += 1
             return  # no command: the plant's watchdog brakes
@@ -139,7 +164,7 @@ class ControllerNode(Node):
             return
         # Loop statistics in the loop's own time: wall clock in real time, simulation
         # time in lockstep (where the wall-clock pace is the plant's to report).
-        self.monitor.tick((self.steady.now().nanoseconds if self.config.mode == 'realtime'
+        self.monitor.tick((steady_ns() if self.config.mode == 'realtime'
                            else tick.t_ns) * 1e-9)
         if tick.entered_hold:
             self.counts['holds'] += 1
@@ -153,17 +178,22 @@ class ControllerNode(Node):
             return
         self.counts['ticks'] += 1
         self.counts['saturated'] += int(command.saturated.any())
-        stamp = Time(nanoseconds=tick.t_ns).to_msg()
-        self.command_pub.publish(JointState(header=Header(stamp=stamp), name=self.names,
-                                            effort=command.tau.tolist()))
-        self.error_pub.publish(JointState(
-            header=Header(stamp=stamp), name=self.names, position=(ref.q - q).tolist(),
-            velocity=(ref.v - v).tolist(), effort=command.tau.tolist()))
-        x = self.anat.tool_position(self.fk_data, q)
-        self.tool_pub.publish(PointStamped(
-            header=Header(stamp=Time(nanoseconds=tick.stamp_ns).to_msg(),
-                          frame_id=self.config.frame_id),
-            point=Point(x=float(x[0]), y=float(x[1]), z=float(x[2]))))
+        # The command first (the loop waits for it), stamped with the state it answers;
+        # then the records. The three messages are reused, filled in place.
+        tau = command.tau.tolist()
+        set_stamp(self.command_msg.header.stamp, tick.stamp_ns)
+        self.command_msg.effort = tau
+        self.command_pub.publish(self.command_msg)
+        error = self.error_msg
+        set_stamp(error.header.stamp, tick.t_ns)
+        error.position, error.velocity = (ref.q - q).tolist(), (ref.v - v).tolist()
+        error.effort = tau
+        self.error_pub.publish(error)
+        tool = self.tool_msg
+        set_stamp(tool.header.stamp, tick.stamp_ns)
+        tool.point.x, tool.point.y, tool.point.z = self.anat.tool_position(
+            self.fk_data, q).tolist()
+        self.tool_pub.publish(tool)
 
     def _diagnose(self) -> None:
         report = self.monitor.report()

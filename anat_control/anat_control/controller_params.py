@@ -13,8 +13,12 @@ from anat_description.validation import require_positive
 from anat_ros_util.model_params import MODEL_PARAMS
 from anat_ros_util.params import NodeSpec, ParamSpec
 
-#: realtime: a timer at ``rate``; lockstep: each joint_states message is answered.
+#: realtime: the wall clock; lockstep: each joint_states message is answered at its stamp.
 MODES = ('realtime', 'lockstep')
+#: What starts a real-time tick: 'state', each joint_states on arrival (the plant or the
+#: hardware sets the pace, one command per measurement); 'timer', a timer at ``rate``
+#: that uses the newest joint_states.
+TRIGGERS = ('state', 'timer')
 
 
 @dataclass(frozen=True)
@@ -25,6 +29,7 @@ class ControllerConfig:
     gains: HierarchicalConfig
     rate: float  # [Hz]
     mode: str
+    trigger: str  # one of TRIGGERS (realtime)
     reference_timeout: float  # [s]
     state_timeout: float  # [s]
     frame_id: str
@@ -37,6 +42,8 @@ class ControllerConfig:
         require_positive('rate', self.rate)
         if self.mode not in MODES:
             raise ConfigError(f'mode = {self.mode!r} must be one of {list(MODES)}')
+        if self.trigger not in TRIGGERS:
+            raise ConfigError(f'trigger = {self.trigger!r} must be one of {list(TRIGGERS)}')
         require_positive('reference_timeout', self.reference_timeout, allow_zero=True)
         require_positive('state_timeout', self.state_timeout, allow_zero=True)
 
@@ -50,7 +57,8 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
     gains = HierarchicalConfig(tuple(float(k) for k in values['kp']),
                                tuple(float(k) for k in values['kd']))
     return ControllerConfig(str(values['controller']), gains, float(values['rate']),
-                            str(values['mode']), float(values['reference_timeout']),
+                            str(values['mode']), str(values['trigger']),
+                            float(values['reference_timeout']),
                             float(values['state_timeout']), str(values['frame_id']))
 
 
@@ -64,10 +72,13 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
                   read_only=True),
         ParamSpec('kp', list(_G.kp), 'Kp_i of eq. (19) [1/s^2], joint 1 first; each > 0'),
         ParamSpec('kd', list(_G.kd), 'Kd_i of eq. (19) [1/s], joint 1 first; each > 0'),
-        ParamSpec('rate', 1000.0, 'control rate [Hz] (realtime mode)', 1.0, 10000.0,
-                  read_only=True),
+        ParamSpec('rate', 1000.0, 'control rate [Hz]: the timer of trigger timer, the '
+                  'expected rate of trigger state', 1.0, 10000.0, read_only=True),
         ParamSpec('mode', 'realtime',
-                  "'realtime' (timer) or 'lockstep' (answers each state)", read_only=True),
+                  "'realtime' (wall clock) or 'lockstep' (answers each state at its stamp)",
+                  read_only=True),
+        ParamSpec('trigger', 'state', "realtime: 'state' (command on each joint_states) or "
+                  "'timer' (a timer at rate, newest joint_states)", read_only=True),
         ParamSpec('reference_timeout', 0.05, 'age beyond the newest reference point after '
                   'which the controller holds [s]', 0.0, 10.0),
         ParamSpec('state_timeout', 0.05, 'age of joint_states after which no command is '

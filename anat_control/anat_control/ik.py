@@ -18,7 +18,9 @@ joint velocity near the stretched-out singularity.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -60,22 +62,30 @@ class IkConfig:
                               'integer >= 1')
 
 
-@dataclass(frozen=True)
-class JointReference:
+class JointReference(NamedTuple):
     """One desired joint state: q_d [m, rad], q_dot_d [m/s, rad/s], q_ddot_d [m/s^2, rad/s^2].
 
-    ``task_error`` [m] is |x - f(q_d)|, ``sigma_min`` [m] the smallest singular value of
-    the weighted Jacobian, ``damped`` whether DLS was active and ``limited`` whether the
-    velocity or position limits clipped the reference.
+    ``task_error`` [m] is |x - f(q_d)|, ``damped`` whether DLS was active and ``limited``
+    whether the velocity or position limits clipped the reference. ``gram`` holds the six
+    entries (00, 01, 02, 11, 12, 22) of A = J W^-1 J^T [m^2] at q_d, from which
+    :attr:`sigma_min` is computed when asked. ``state`` is [q_d, q_dot_d, q_ddot_d]
+    stacked, of which q, v and a are views (None when they were given apart). Immutable
+    (a tuple: it is built every tick, where a frozen dataclass costs four times as much).
     """
 
     q: np.ndarray
     v: np.ndarray
     a: np.ndarray
     task_error: float
-    sigma_min: float
     damped: bool
     limited: bool
+    gram: tuple[float, float, float, float, float, float]
+    state: np.ndarray | None = None
+
+    @property
+    def sigma_min(self) -> float:
+        """The smallest singular value [m] of the weighted Jacobian J W^-1/2 at q_d."""
+        return math.sqrt(max(smallest_eigenvalue(*self.gram), 0.0))
 
 
 @dataclass(frozen=True)
@@ -84,6 +94,56 @@ class _Inverse:
     null: np.ndarray  # (n, n) null-space projector I - J^+ J (undamped)
     sigma_min: float
     damped: bool
+
+
+def smallest_eigenvalue(a00: float, a01: float, a02: float, a11: float, a12: float,
+                        a22: float) -> float:
+    """The smallest eigenvalue of the symmetric 3 x 3 matrix [[a00 a01 a02] [. a11 a12] [. . a22]].
+
+    Closed form (the trigonometric solution of the characteristic cubic), in floats: a
+    tenth of the cost of ``np.linalg.eigvalsh`` on a 3 x 3, to ~1e-15 x the largest one.
+    """
+    off = a01 * a01 + a02 * a02 + a12 * a12
+    mean = (a00 + a11 + a22) / 3.0
+    if off == 0.0:
+        return min(a00, a11, a22)
+    b00, b11, b22 = a00 - mean, a11 - mean, a22 - mean
+    p = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0)
+    det_b = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+             + a02 * (a01 * a12 - b11 * a02))
+    r = min(1.0, max(-1.0, det_b / (2.0 * p * p * p)))
+    return mean + 2.0 * p * math.cos(math.acos(r) / 3.0 + 2.0 * math.pi / 3.0)
+
+
+def exceeds(a00: float, a01: float, a02: float, a11: float, a12: float, a22: float,
+            bound: float) -> bool:
+    """Whether every eigenvalue of the symmetric 3 x 3 matrix A is above ``bound``.
+
+    A - bound I is positive definite iff its leading principal minors are (Sylvester).
+    """
+    b00, b11, b22 = a00 - bound, a11 - bound, a22 - bound
+    minor2 = b00 * b11 - a01 * a01
+    return (b00 > 0.0 and minor2 > 0.0 and b22 * minor2 - b00 * a12 * a12
+            - a02 * (a02 * b11 - 2.0 * a01 * a12) > 0.0)
+
+
+def solve_symmetric3(a00: float, a01: float, a02: float, a11: float, a12: float,
+                     a22: float, b0: float, b1: float, b2: float
+                     ) -> tuple[float, float, float]:
+    """Solve A y = b for a symmetric positive definite 3 x 3 A, by its adjugate, in floats.
+
+    Accurate to ~cond(A) x 1e-16; the CLIK calls it only with cond(A) bounded by its
+    damping threshold (below it, the SVD path of :meth:`ClikIntegrator.inverse` is used).
+    """
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    return ((c00 * b0 + c01 * b1 + c02 * b2) / det, (c01 * b0 + c11 * b1 + c12 * b2) / det,
+            (c02 * b0 + c12 * b1 + c22 * b2) / det)
 
 
 class ClikIntegrator:
@@ -109,7 +169,43 @@ class ClikIntegrator:
         self._v_max = np.asarray(self.model.velocityLimit, dtype=float)
         self._q_low = np.asarray(self.model.lowerPositionLimit, dtype=float)
         self._q_high = np.asarray(self.model.upperPositionLimit, dtype=float)
+        self._w_inv = None if weights is None else 1.0 / w
+        self._zero = np.zeros(n)
+        # The bounds of [q; v]: the position limits, then -/+ the velocity limits.
+        self._lower = self._q_low.tolist() + (-self._v_max).tolist()
+        self._upper = self._q_high.tolist() + self._v_max.tolist()
+        # [z; z - kd v] = self_motion @ [q; v] - offset, z the self-motion term.
+        cfg = self.config
+        eye = np.eye(n)
+        self._self_motion = np.block([[cfg.null_posture * eye, cfg.null_damping * eye],
+                                      [cfg.null_posture * eye,
+                                       (cfg.null_damping - cfg.kd) * eye]])
+        self._transitions: dict[float, np.ndarray] = {}
         self.q_posture = anat.neutral()
+
+    @property
+    def q_posture(self) -> np.ndarray:
+        """The posture [m, rad] the self-motion is pulled to (set by :meth:`start`)."""
+        return self._q_posture
+
+    @q_posture.setter
+    def q_posture(self, value: np.ndarray) -> None:
+        self._q_posture = finite_array('q_posture', value, self.model.nq).copy()
+        offset = self.config.null_posture * self._q_posture
+        self._self_motion_offset = np.concatenate((offset, offset))
+
+    def _transition(self, dt: float) -> np.ndarray:
+        """Phi with [q; v](t + dt) = Phi [q; v; a](t), exact for a held a."""
+        phi = self._transitions.get(dt)
+        if phi is None:
+            n = self.model.nq
+            eye = np.eye(n)
+            phi = np.block([[eye, dt * eye, (0.5 * dt * dt) * eye],
+                            [np.zeros((n, n)), eye, dt * eye]])
+            if len(self._transitions) > 64:  # a caller with ever-changing dt
+                self._transitions.clear()
+            self._transitions[dt] = phi
+        return phi
 
     # Kinematics -------------------------------------------------------------------
     def kinematics(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray,
@@ -139,15 +235,57 @@ class ClikIntegrator:
     def evaluate(self, q: np.ndarray, v: np.ndarray, x: np.ndarray, x_dot: np.ndarray,
                  x_ddot: np.ndarray, limited: bool = False) -> JointReference:
         """Return the reference at (q_d, q_dot_d) with q_ddot_d from the CLIK relation."""
+        n = self.model.nq
+        state = np.empty(3 * n)
+        state[:n], state[n:2 * n] = q, v
+        return self._evaluate(state, x, x_dot, x_ddot, limited)
+
+    def _evaluate(self, state: np.ndarray, x: np.ndarray, x_dot: np.ndarray,
+                  x_ddot: np.ndarray, limited: bool) -> JointReference:
+        """:meth:`evaluate` on ``state`` = [q_d, q_dot_d, (out) q_ddot_d].
+
+        Away from the singularity (sigma_min >= ``sigma_threshold``, no damping) J^+ is
+        exact and N = I - J^+ J, so with A = J W^-1 J^T and z the self-motion term,
+
+            q_ddot_d = J^+ task - N z = W^-1 J^T A^-1 (task + J z) - z,
+
+        one 3 x 3 solve and no SVD; the task-space terms are a few floats. Below the
+        threshold the damped inverse of :meth:`inverse` (an SVD) is used, as DLS needs.
+        """
         cfg = self.config
-        p, J, drift = self.kinematics(q, v)
+        n = self.model.nq
+        q, v, a = state[:n], state[n:2 * n], state[2 * n:]
+        model, data, fid = self.model, self.data, self.anat.tool_frame_id
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        p = pin.updateFramePlacement(model, data, fid).translation
+        drift = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
+        pin.computeJointJacobians(model, data)  # on the placements just computed
+        J = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+        JW = J if self._w_inv is None else J * self._w_inv  # J W^-1
+        (a00, a01, a02), (_, a11, a12), (_, _, a22) = np.dot(JW, J.T).tolist()
+        gram = (a00, a01, a02, a11, a12, a22)
+        # z = k_null q_dot_d + k_posture (q_d - q_posture), stacked over z - kd q_dot_d.
+        zz = self._self_motion.dot(state[:2 * n]) - self._self_motion_offset
+        z = zz[:n]
+        (j0, j1, j2) = J.dot(zz[n:]).tolist()
+        (p0, p1, p2), (d0, d1, d2) = p.tolist(), drift.tolist()
+        (x0, x1, x2), (xd0, xd1, xd2) = x.tolist(), x_dot.tolist()
+        xa0, xa1, xa2 = x_ddot.tolist()
+        e0, e1, e2 = x0 - p0, x1 - p1, x2 - p2
+        task_error = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        kp, kd = cfg.kp, cfg.kd
+        if exceeds(*gram, cfg.sigma_threshold ** 2):  # sigma_min > threshold: no DLS
+            # task + J z = x_ddot + kd x_dot + kp e - J_dot q_dot_d + J (z - kd q_dot_d)
+            y = solve_symmetric3(a00, a01, a02, a11, a12, a22,
+                                 xa0 + kd * xd0 + kp * e0 - d0 + j0,
+                                 xa1 + kd * xd1 + kp * e1 - d1 + j1,
+                                 xa2 + kd * xd2 + kp * e2 - d2 + j2)
+            np.subtract(JW.T.dot(y), z, out=a)
+            return JointReference(q, v, a, task_error, False, limited, gram, state)
         inv = self.inverse(J)
-        e = x - p
-        task = x_ddot + cfg.kd * (x_dot - J @ v) + cfg.kp * e - drift
-        a = inv.pinv @ task - inv.null @ (cfg.null_damping * v
-                                          + cfg.null_posture * (q - self.q_posture))
-        return JointReference(q, v, a, float(np.linalg.norm(e)), inv.sigma_min,
-                              inv.damped, limited)
+        task = x_ddot + kd * (x_dot - J @ v) + kp * (x - p) - drift
+        a[:] = inv.pinv @ task - inv.null @ z
+        return JointReference(q, v, a, task_error, inv.damped, limited, gram, state)
 
     def start(self, x: np.ndarray, x_dot: np.ndarray, x_ddot: np.ndarray,
               q_seed: np.ndarray | None = None) -> JointReference:
@@ -200,19 +338,27 @@ class ClikIntegrator:
         stay consistent. Velocities are scaled into the URDF velocity limits and
         positions clipped to the joint limits; ``limited`` reports it.
         """
-        q = ref.q + ref.v * dt + 0.5 * ref.a * dt * dt
-        v = ref.v + ref.a * dt
+        n = self.model.nq
+        previous = ref.state if ref.state is not None else np.concatenate(ref[:3])
+        state = np.empty(3 * n)
+        qv = state[:2 * n]
+        np.dot(self._transition(dt), previous, out=qv)
         limited = False
-        ratio = float(np.max(np.abs(v) / self._v_max))
-        if ratio > 1.0:
-            v = v / ratio
-            limited = True
-        clipped = np.clip(q, self._q_low, self._q_high)
-        if np.any(clipped != q):
-            v = np.where(clipped != q, 0.0, v)
-            q = clipped
-            limited = True
-        return self.evaluate(q, v, x, x_dot, x_ddot, limited)
+        # Compared as floats (a reduction over a small array costs more than this test).
+        values = qv.tolist()
+        if not (all(map(operator.le, self._lower, values))
+                and all(map(operator.le, values, self._upper))):
+            q, v = qv[:n], qv[n:]
+            ratio = float(np.max(np.abs(v) / self._v_max))
+            if ratio > 1.0:
+                v /= ratio
+                limited = True
+            clipped = np.clip(q, self._q_low, self._q_high)
+            if np.any(clipped != q):
+                v[clipped != q] = 0.0
+                q[:] = clipped
+                limited = True
+        return self._evaluate(state, x, x_dot, x_ddot, limited)
 
     def advance(self, ref: JointReference, start: Sample, end: Sample, dt: float,
                 max_step: float) -> JointReference:

@@ -32,6 +32,7 @@ from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import REFERENCE_QOS, STATE_QOS
+from anat_ros_util.stamps import steady_ns
 
 
 class IkNode(Node):
@@ -92,7 +93,7 @@ class IkNode(Node):
 
     def _on_workspace(self, msg: MultiDOFJointTrajectory) -> None:
         base = Time.from_msg(msg.header.stamp).nanoseconds
-        self.last_input_ns = self.steady.now().nanoseconds
+        self.last_input_ns = steady_ns()
         for point in msg.points:
             if not (point.transforms and point.velocities and point.accelerations):
                 self.get_logger().error('workspace point without transform, velocity and '
@@ -161,7 +162,7 @@ class IkNode(Node):
         else:
             level, message = OK, 'tracking'
         age = ('none' if self.last_input_ns is None else
-               f'{(self.steady.now().nanoseconds - self.last_input_ns) * 1e-6:.1f}')
+               f'{(steady_ns() - self.last_input_ns) * 1e-6:.1f}')
         self.diagnostics.publish(report, level, message, {
             'input_age_ms': age,
             'points': str(self.counts['points']),

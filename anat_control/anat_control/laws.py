@@ -9,6 +9,8 @@ non-finite input never produces a torque, and no torque exceeds the URDF effort 
 
 from __future__ import annotations
 
+import math
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -22,9 +24,15 @@ from anat_description.validation import finite_array
 
 
 class TorqueLaw(Protocol):
-    """The interface of a joint torque law."""
+    """The interface of a joint torque law.
+
+    ``propagates_non_finite`` is True for a law whose torque is non-finite whenever an
+    input is: :class:`TorqueOutput` then checks the torque only and names the bad input
+    when it is not finite, instead of checking the five inputs on every call.
+    """
 
     name: str
+    propagates_non_finite: bool
 
     def compute(self, q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray,
                 a_d: np.ndarray) -> np.ndarray:
@@ -47,7 +55,11 @@ def make_law(name: str, model: pin.Model, gains: HierarchicalConfig) -> TorqueLa
     return factory(model, gains)
 
 
-@dataclass(frozen=True)
+_F8 = np.dtype(np.float64)
+_INPUTS = ('q', 'v', 'q_d', 'v_d', 'a_d')
+
+
+@dataclass(frozen=True, slots=True)
 class TorqueCommand:
     """Bounded efforts [N, N.m]; ``raw`` before saturation, ``saturated`` per joint."""
 
@@ -67,15 +79,47 @@ class TorqueOutput:
         if np.any(~np.isfinite(self.effort_limit)) or np.any(self.effort_limit <= 0.0):
             raise ConfigError(f'effort limits {self.effort_limit.tolist()} must be finite '
                               'and > 0 for every active joint')
+        self._low = -self.effort_limit
+        self._propagates = bool(getattr(law, 'propagates_non_finite', False))
+        self._law_compute = law.compute
+        self._shape = (self.n,)
+        self._zero = np.zeros(self.n)
 
     def compute(self, q: object, v: object, q_d: object, v_d: object,
                 a_d: object) -> TorqueCommand:
         """Return the bounded command; raise InvalidInput on a malformed input or output."""
-        n = self.n
-        args = [finite_array(name, value, n) for name, value in
-                (('q', q), ('v', v), ('q_d', q_d), ('v_d', v_d), ('a_d', a_d))]
-        raw = np.asarray(self.law.compute(*args), dtype=float)
-        if raw.shape != (n,) or not np.all(np.isfinite(raw)):
-            raise InvalidInput(f'torque law {self.law.name!r} returned {raw!r}')
-        tau = np.clip(raw, -self.effort_limit, self.effort_limit)
+        raw = self.raw(q, v, q_d, v_d, a_d)
+        tau = np.minimum(np.maximum(raw, self._low), self.effort_limit)
         return TorqueCommand(tau, raw, tau != raw)
+
+    def raw(self, q: object, v: object, q_d: object, v_d: object, a_d: object
+            ) -> np.ndarray:
+        """The law's torque [N, N.m] before saturation, inputs and output checked.
+
+        (n,) float64 arrays go straight to a law that propagates non-finite values; its
+        torque is checked, and a non-finite one is traced back to the input. Anything else
+        (lists, other shapes or types) is converted and checked first. Either way the
+        error names the input and its shape or non-finite entries.
+        """
+        given = (q, v, q_d, v_d, a_d)
+        args = (typing.cast(tuple[np.ndarray, ...], given)
+                if self._propagates and _plain(self._shape, *given) else self._checked(given))
+        raw = self._law_compute(*args)
+        if (type(raw) is not np.ndarray or raw.shape != self._shape
+                or not math.isfinite(raw.dot(self._zero))):  # NaN * 0, inf * 0: NaN
+            self._checked(args)  # raises if an input was the cause
+            raise InvalidInput(f'torque law {self.law.name!r} returned {raw!r}')
+        return raw
+
+    def _checked(self, args: tuple[object, ...]) -> tuple[np.ndarray, ...]:
+        """``args`` as (n,) float64 arrays; InvalidInput naming the first bad one."""
+        return tuple(finite_array(name, value, self.n) for name, value in
+                     zip(_INPUTS, args, strict=True))
+
+
+def _plain(shape: tuple[int], q: object, v: object, q_d: object, v_d: object, a_d: object
+           ) -> bool:
+    """Whether all five are float64 ndarrays of ``shape`` (types, not values)."""
+    return (type(q) is type(v) is type(q_d) is type(v_d) is type(a_d) is np.ndarray
+            and q.dtype is v.dtype is q_d.dtype is v_d.dtype is a_d.dtype is _F8
+            and q.shape == v.shape == q_d.shape == v_d.shape == a_d.shape == shape)

@@ -50,6 +50,32 @@ class ReferenceBuffer:
         for name in ('q', 'v', 'a'):
             if not np.all(np.isfinite(getattr(point, name))):
                 raise InvalidInput(f'reference point at {point.t_ns} ns has non-finite {name}')
+        self._insert(point)
+
+    def extend(self, times: list[int], q: np.ndarray, v: np.ndarray, a: np.ndarray) -> int:
+        """Insert the points (times[k], q[k], v[k], a[k]); return how many were refused.
+
+        One finiteness check for the block; only when it fails are the points checked
+        one by one, so that the good ones are kept. Rows are stored as views.
+        """
+        if np.isfinite(q).all() and np.isfinite(v).all() and np.isfinite(a).all():
+            for k, t_ns in enumerate(times):
+                point = ReferencePoint(int(t_ns), q[k], v[k], a[k])
+                if not self._times or t_ns > self._times[-1]:  # the usual: newer points
+                    self._times.append(point.t_ns)
+                    self._points.append(point)
+                else:
+                    self._insert(point)
+            return 0
+        refused = 0
+        for k, t_ns in enumerate(times):
+            try:
+                self.add(ReferencePoint(int(t_ns), q[k], v[k], a[k]))
+            except InvalidInput:
+                refused += 1
+        return refused
+
+    def _insert(self, point: ReferencePoint) -> None:
         i = bisect.bisect_left(self._times, point.t_ns)
         if i < len(self._times) and self._times[i] == point.t_ns:
             self._points[i] = point

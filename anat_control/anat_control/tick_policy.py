@@ -5,6 +5,8 @@ emulator and a unit test drive the same decisions. As in ros2_controllers' joint
 trajectory controller, inputs are only stored (``on_state``, ``add_reference``) and the
 decision is taken in one place, :meth:`ControllerTickPolicy.decide`:
 
+- realtime, trigger 'state': each state is answered on arrival, at the receiver's
+  time; trigger 'timer': a timer decides at its time with the newest state;
 - no state yet, or (realtime) a state older than ``state_timeout``: no command
   (:attr:`TickKind.NO_STATE`); the plant side's watchdog takes over;
 - a reference that covers the tick time (interpolated, or the newest point for up to
@@ -59,10 +61,11 @@ class ControllerTickPolicy:
     """
 
     def __init__(self, n: int, mode: str, state_timeout_ns: int,
-                 reference_timeout_ns: int) -> None:
+                 reference_timeout_ns: int, trigger: str = 'timer') -> None:
         """Start with no state, no reference and nothing pending."""
         self.n = n
         self.lockstep = mode == 'lockstep'
+        self.on_arrival = not self.lockstep and trigger == 'state'
         self.state_timeout_ns = int(state_timeout_ns)
         self.buffer = ReferenceBuffer(int(reference_timeout_ns))
         self.state: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp, q, v)
@@ -76,17 +79,34 @@ class ControllerTickPolicy:
         self.buffer.timeout_ns = int(reference_timeout_ns)
 
     # Inputs ----------------------------------------------------------------------
-    def on_state(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> Tick | None:
-        """Store a measured state; lockstep: the tick that answers it, once covered."""
+    def on_state(self, stamp_ns: int, q: np.ndarray, v: np.ndarray,
+                 now_ns: int | None = None) -> Tick | None:
+        """Store a measured state and return the tick that answers it, if any.
+
+        Lockstep: the tick at its stamp, once the reference covers it. Realtime with
+        trigger 'state': the tick at ``now_ns`` [ns], the receiver's time (NO_STATE for
+        a stamp already older than ``state_timeout``). Trigger 'timer': None.
+        """
         self.state = (int(stamp_ns), q, v)
-        if not self.lockstep:
-            return None
-        self.pending_ns = int(stamp_ns)
-        return self.poll()
+        if self.lockstep:
+            self.pending_ns = int(stamp_ns)
+            return self.poll()
+        if self.on_arrival and now_ns is not None:
+            return self.on_timer(now_ns)
+        return None
+
+    def stale(self, now_ns: int) -> bool:
+        """Whether at ``now_ns`` there is no state, or it is older than ``state_timeout``."""
+        return self.state is None or now_ns - self.state[0] > self.state_timeout_ns
 
     def add_reference(self, point: ReferencePoint) -> None:
         """Store a reference point (raises InvalidInput for a non-finite one)."""
         self.buffer.add(point)
+
+    def add_references(self, times: list[int], q: np.ndarray, v: np.ndarray,
+                       a: np.ndarray) -> int:
+        """Store a block of reference points (rows); return how many were refused."""
+        return self.buffer.extend(times, q, v, a)
 
     def poll(self) -> Tick | None:
         """Lockstep: the tick for the pending state if the reference now covers it."""
@@ -98,7 +118,7 @@ class ControllerTickPolicy:
     # Decisions -------------------------------------------------------------------
     def on_timer(self, now_ns: int) -> Tick:
         """Realtime: the tick at ``now_ns``; NO_STATE when the state is missing or stale."""
-        if self.state is None or now_ns - self.state[0] > self.state_timeout_ns:
+        if self.stale(now_ns):
             return Tick(TickKind.NO_STATE, int(now_ns))
         return self.decide(now_ns)
 

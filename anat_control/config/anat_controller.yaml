@@ -16,10 +16,12 @@
     kp: [80.0, 35.0, 25.0, 25.0, 20.0]
     # Kd_i of eq. (19) [1/s], joint 1 first; each > 0
     kd: [80.0, 1.85, 2.0, 12.0, 12.0]
-    # control rate [Hz] (realtime mode) (read-only)
+    # control rate [Hz]: the timer of trigger timer, the expected rate of trigger state (read-only)
     rate: 1000.0
-    # 'realtime' (timer) or 'lockstep' (answers each state) (read-only)
+    # 'realtime' (wall clock) or 'lockstep' (answers each state at its stamp) (read-only)
     mode: "realtime"
+    # realtime: 'state' (command on each joint_states) or 'timer' (a timer at rate, newest joint_states) (read-only)
+    trigger: "state"
     # age beyond the newest reference point after which the controller holds [s]
     reference_timeout: 0.05
     # age of joint_states after which no command is sent [s] (realtime)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -67,6 +67,10 @@ class AnatModel:
     locked: Mapping[str, float]
     tool_frame_id: int
     urdf_path: Path
+    #: name order of a message -> where each active joint's value sits in it (checked
+    #: once per order: a node sees the same order every message).
+    _orders: dict[tuple[str, ...], np.ndarray] = field(default_factory=dict, compare=False,
+                                                       repr=False)
 
     @property
     def nq(self) -> int:
@@ -91,19 +95,32 @@ class AnatModel:
         """Return ``values`` (given per ``names``) in model order; reject unknown or missing.
 
         Matching is by name, never by position: a message may list joints in any order
-        and may carry locked joints, which are ignored.
+        and may carry locked joints, which are ignored. A name given twice is refused.
         """
         if len(names) != len(values):
             raise InvalidInput(f'{len(names)} names but {len(values)} values')
-        out = np.full(self.nq, np.nan)
-        for name, value in zip(names, values, strict=True):
-            if name in self.locked:
-                continue
-            out[self.index(name)] = value
-        missing = [n for n, v in zip(self.joint_names, out, strict=True) if math.isnan(v)]
+        key = tuple(names)
+        order = self._orders.get(key)
+        if order is None:
+            order = self._order(key)
+        return np.asarray(values, dtype=float)[order]
+
+    def _order(self, names: tuple[str, ...]) -> np.ndarray:
+        """Check the name order ``names`` and remember where each active joint is in it."""
+        seen: dict[str, int] = {}
+        for k, name in enumerate(names):
+            if name in seen:
+                raise InvalidInput(f'joint {name!r} is given twice (at {seen[name]} and {k})')
+            seen[name] = k
+            if name not in self.locked:
+                self.index(name)  # raises for an unknown name, naming the choices
+        missing = [n for n in self.joint_names if n not in seen]
         if missing:
             raise InvalidInput(f'missing joints {missing}; expected {list(self.joint_names)}')
-        return out
+        order = np.array([seen[n] for n in self.joint_names], dtype=np.intp)
+        if len(self._orders) < 16:  # a few orders per run; a sender that varies is not cached
+            self._orders[names] = order
+        return order
 
     def tool_position(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
         """Tool position [m] in the base frame at ``q``, eq. (4); updates ``data``."""

@@ -49,7 +49,8 @@ def _box_inertia(body: _Body) -> str:
     x, y, z = body.size
     m = body.mass
     ixx, iyy, izz = m * (y * y + z * z) / 12, m * (x * x + z * z) / 12, m * (x * x + y * y) / 12
-    return (f'ixx="{ixx!r}" ixy="0" ixz="0" iyy="{iyy!r}" iyz="0" izz="{izz!r}"')
+    ixx, iyy, izz = float(ixx), float(iyy), float(izz)
+    return f'ixx="{ixx!r}" ixy="0" ixz="0" iyy="{iyy!r}" iyz="0" izz="{izz!r}"'
 
 
 def _rows(p: AnatParameters) -> tuple[list[_Joint], list[_Body]]:
@@ -95,7 +96,7 @@ def make_urdf(params: AnatParameters | None = None) -> str:
             f'  <link name="link{i}">',
             '    <inertial>',
             f'      <origin xyz="{_fmt(body.com)}" rpy="0 0 0"/>',
-            f'      <mass value="{body.mass!r}"/>',
+            f'      <mass value="{float(body.mass)!r}"/>',
             f'      <inertia {_box_inertia(body)}/>',
             '    </inertial>',
             '    <visual>',
@@ -108,9 +109,9 @@ def make_urdf(params: AnatParameters | None = None) -> str:
             f'    <child link="link{i}"/>',
             f'    <origin xyz="{_fmt(xyz)}" rpy="{_fmt((joint.alpha, 0.0, 0.0))}"/>',
             '    <axis xyz="0 0 1"/>',
-            f'    <limit lower="{joint.lower!r}" upper="{joint.upper!r}"'
-            f' effort="{joint.effort!r}" velocity="{joint.velocity!r}"/>',
-            f'    <dynamics damping="{joint.damping!r}" friction="0"/>',
+            f'    <limit lower="{float(joint.lower)!r}" upper="{float(joint.upper)!r}"'
+            f' effort="{float(joint.effort)!r}" velocity="{float(joint.velocity)!r}"/>',
+            f'    <dynamics damping="{float(joint.damping)!r}" friction="0"/>',
             '  </joint>',
         ]
     out += [

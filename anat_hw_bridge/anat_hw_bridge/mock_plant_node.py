@@ -26,19 +26,25 @@ from rclpy.node import Node
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
 
 from anat_description.errors import InvalidInput
 from anat_description.validation import finite_array
 from anat_hw_bridge.mock_plant_params import MOCK_PLANT_SPEC
 from anat_hw_bridge.plant import Plant, PlantState
-from anat_hw_bridge.plant_policy import Brake, BrakeEvent, CommandWatchdog, LockstepStepper
+from anat_hw_bridge.plant_policy import (
+    AnswerMonitor,
+    Brake,
+    BrakeEvent,
+    CommandWatchdog,
+    LockstepStepper,
+)
 from anat_ros_util.diagnostics import OK, WARN, DiagnosticsPublisher
 from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import RECORD_QOS, STATE_QOS
+from anat_ros_util.stamps import set_stamp, steady_ns
 
 
 class MockPlantNode(Node):
@@ -62,12 +68,18 @@ class MockPlantNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
         self.watchdog = CommandWatchdog(int(self.config.command_timeout * 1e9))
+        self.answers = AnswerMonitor(self.config.period_ns)  # realtime: answered in time?
         self.stepper = LockstepStepper(self.config.period_ns,
                                        int(self.config.lockstep_timeout * 1e9))
-        self.stepper.start(self.steady.now().nanoseconds)
+        self.plant.step(self.state, np.zeros(n), self.config.period_ns * 1e-9)  # warm-up
+        self.stepper.start(steady_ns())
         self.command_wall_ns: int | None = None
         self.wall_start_ns: int | None = None  # lockstep: wall time of the first step
 
+        self.locked_zeros = [0.0] * len(self.locked_values)
+        self.state_msg = JointState(name=self.names)
+        self.true_msg = JointState(name=self.names)
+        self.clock_msg = ClockMsg()
         self.state_pub = self.create_publisher(JointState, 'joint_states', STATE_QOS)
         self.true_pub = self.create_publisher(JointState, '~/true_joint_states', RECORD_QOS)
         self.diagnostics = DiagnosticsPublisher(self)
@@ -98,8 +110,9 @@ class MockPlantNode(Node):
             return
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         self.counts['commands'] += 1
-        self.command_wall_ns = self.steady.now().nanoseconds
+        self.command_wall_ns = steady_ns()
         if self.config.mode == 'realtime':
+            self.answers.answered(stamp_ns, self.command_wall_ns)
             self.watchdog.on_command(stamp_ns, tau)
             return
         step, event = self.stepper.on_command(stamp_ns, self.command_wall_ns)
@@ -121,6 +134,7 @@ class MockPlantNode(Node):
             self._hold()
         self.measured = None  # the state moved (or time passed): measure anew
         self._publish_state(now_ns)
+        self.answers.published(now_ns, steady_ns())
 
     # lockstep ----------------------------------------------------------------------
     def _lockstep_step(self, tau: np.ndarray) -> None:
@@ -135,7 +149,7 @@ class MockPlantNode(Node):
 
     def _lockstep_watchdog(self) -> None:
         """While waiting: republish step k; report a wait longer than the timeout."""
-        republish, timed_out = self.stepper.poll(self.steady.now().nanoseconds)
+        republish, timed_out = self.stepper.poll(steady_ns())
         if republish:
             self._publish_state(self.stepper.t_ns)
         if timed_out:
@@ -157,24 +171,26 @@ class MockPlantNode(Node):
         self.state = PlantState(self.state.q, np.zeros(self.anat.nq))
 
     def _publish_state(self, t_ns: int) -> None:
-        stamp = Time(nanoseconds=t_ns).to_msg()
         if self.clock_pub is not None:
-            self.clock_pub.publish(ClockMsg(clock=stamp))
+            set_stamp(self.clock_msg.clock, t_ns)
+            self.clock_pub.publish(self.clock_msg)
         if self.measured is None:
             self.measured = self.plant.measure(self.state, self.rng)
         q, v = self.measured
-        zeros = [0.0] * len(self.locked_values)
+        zeros = self.locked_zeros
         effort = self.tau.tolist() + zeros
-        self.state_pub.publish(JointState(
-            header=Header(stamp=stamp), name=self.names,
-            position=q.tolist() + self.locked_values, velocity=v.tolist() + zeros,
-            effort=effort))
+        msg = self.state_msg  # reused, filled in place
+        set_stamp(msg.header.stamp, t_ns)
+        msg.position = q.tolist() + self.locked_values
+        msg.velocity, msg.effort = v.tolist() + zeros, effort
+        self.state_pub.publish(msg)
         if self.true_pub.get_subscription_count() > 0:  # ground truth only for a listener
-            self.true_pub.publish(JointState(
-                header=Header(stamp=stamp), name=self.names,
-                position=self.state.q.tolist() + self.locked_values,
-                velocity=self.state.v.tolist() + zeros, effort=effort))
-        self.stepper.published(self.steady.now().nanoseconds)
+            true = self.true_msg
+            set_stamp(true.header.stamp, t_ns)
+            true.position = self.state.q.tolist() + self.locked_values
+            true.velocity, true.effort = self.state.v.tolist() + zeros, effort
+            self.true_pub.publish(true)
+        self.stepper.published(steady_ns())
 
     def _diagnose(self) -> None:
         report = self.monitor.report()
@@ -185,7 +201,7 @@ class MockPlantNode(Node):
         else:
             level, message = OK, f'{self.config.mode} simulation'
         age = ('none' if self.command_wall_ns is None else
-               f'{(self.steady.now().nanoseconds - self.command_wall_ns) * 1e-6:.1f}')
+               f'{(steady_ns() - self.command_wall_ns) * 1e-6:.1f}')
         self.diagnostics.publish(report, level, message, {
             'mode': self.config.mode,
             'sim_time_s': f'{self.stepper.t_ns * 1e-9:.3f}',
@@ -193,13 +209,28 @@ class MockPlantNode(Node):
             'command_age_ms': age,
             **{k: str(v) for k, v in self.counts.items()},
             'brakes': str(self.brake.engagements),
+            **self._answer_values(),
         })
+
+    def _answer_values(self) -> dict[str, str]:
+        """Realtime: the periods answered on time and the command latency, so far."""
+        if self.config.mode != 'realtime':
+            return {}
+        r = self.answers.report()
+        return {'periods': str(r.periods), 'states_sent': str(r.sent),
+                'answered_on_time': str(r.on_time),
+                'answered_late': str(r.late), 'missed_periods': str(r.missed),
+                'on_time_fraction': f'{r.on_time_fraction:.5f}',
+                'command_latency_p50_ms': f'{r.latency_p50_ms:.3f}',
+                'command_latency_p99_ms': f'{r.latency_p99_ms:.3f}',
+                'command_latency_max_ms': f'{r.latency_max_ms:.3f}',
+                'command_latency_max_at_s': f'{r.latency_max_at_s:.3f}'}
 
     def _real_time_factor(self) -> str:
         """Lockstep: simulated seconds per wall-clock second since the first step."""
         if self.wall_start_ns is None:
             return 'none'
-        wall = (self.steady.now().nanoseconds - self.wall_start_ns) * 1e-9
+        wall = (steady_ns() - self.wall_start_ns) * 1e-9
         return f'{self.stepper.t_ns * 1e-9 / wall:.3f}' if wall > 0.0 else 'none'
 
 

@@ -12,13 +12,17 @@ mock plant node, an emulated microcontroller or a test can drive the same core.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from anat_description.errors import ConfigError
 from anat_description.validation import finite_array, require_positive
+
+_F8 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -45,9 +49,12 @@ class PlantConfig:
                 require_positive(f'encoder_resolution[{i}]', r)
 
 
-@dataclass(frozen=True)
-class PlantState:
-    """True joint positions q [m, rad] and velocities v [m/s, rad/s]."""
+class PlantState(NamedTuple):
+    """True joint positions q [m, rad] and velocities v [m/s, rad/s].
+
+    Immutable (a tuple, built every step, where a frozen dataclass costs three times
+    as much).
+    """
 
     q: np.ndarray
     v: np.ndarray
@@ -80,42 +87,97 @@ class Plant:
         if res is not None and len(res) != self.n:
             raise ConfigError(f'encoder_resolution has {len(res)} values, expected {self.n}')
         self.resolution = None if res is None else np.asarray(res, dtype=float)
+        self._shape = (self.n,)
+        self._zero = np.zeros(self.n)
+        self._effort_low = -self.effort_limit
+        self._q_low_list, self._q_high_list = self.q_low.tolist(), self.q_high.tolist()
+        self._Y = np.zeros((6, self.n))  # rows q, v, a1, a2, a3, a4 of a sub-step
+        self._point = np.zeros((2, self.n))  # a stage's (q, v)
+        # The tableau T(h) = T0 + h T1 + h^2 T2: stages 2, 3, 4, then the update.
+        self._T0, self._T1, self._T2 = (np.zeros((4, 2, 6)) for _ in range(3))
+        for k in range(4):
+            self._T0[k] = [[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0]]
+        self._T1[0, 0, 1] = self._T1[1, 0, 1] = 0.5  # q + h/2 v
+        self._T1[2, 0, 1] = self._T1[3, 0, 1] = 1.0  # q + h v
+        self._T1[0, 1, 2], self._T1[1, 1, 3], self._T1[2, 1, 4] = 0.5, 0.5, 1.0
+        self._T1[3, 1, 2:6] = [1 / 6, 2 / 6, 2 / 6, 1 / 6]
+        self._T2[1, 0, 2], self._T2[2, 0, 3] = 0.25, 0.5
+        self._T2[3, 0, 2:5] = 1 / 6
+        self._T = np.zeros((4, 2, 6))
+        self._stages = (self._T[0], self._T[1], self._T[2], self._T[3])
+        self._tableau_h = math.nan
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Joint accelerations of eq. (1): ABA with tau minus the viscous friction F v."""
-        return pin.aba(self.model, self.data, q, v, tau - self.friction * v).copy()
+        return pin.aba(self.model, self.data, q, v, tau - self.friction * v)  # a new array
 
     def saturate(self, tau: object) -> np.ndarray:
         """Return ``tau`` checked finite and clamped to the effort limits [N, N.m]."""
-        tau = finite_array('tau', tau, self.n)
-        return np.clip(tau, -self.effort_limit, self.effort_limit)
+        if not (type(tau) is np.ndarray and tau.dtype is _F8 and tau.shape == self._shape
+                and math.isfinite(tau.dot(self._zero))):  # NaN * 0, inf * 0: NaN
+            tau = finite_array('tau', tau, self.n)
+        return np.minimum(np.maximum(tau, self._effort_low), self.effort_limit)
 
     def step(self, state: PlantState, tau: object, dt: float) -> PlantState:
-        """Advance ``state`` by ``dt`` [s] under the held effort ``tau``."""
+        """Advance ``state`` by ``dt`` [s] under the held effort ``tau``.
+
+        Classical RK4 on each sub-step of length h. For q_ddot = a(q, q_dot) every stage
+        point and the update are linear in (q, q_dot, a1, a2, a3, a4), the rows of one
+        buffer Y, so each stage's (q, q_dot) is one small product with Y:
+
+            stage 2: (q + h/2 q_dot,            q_dot + h/2 a1)
+            stage 3: (q + h/2 q_dot + h^2/4 a1, q_dot + h/2 a2)
+            stage 4: (q + h q_dot + h^2/2 a2,   q_dot + h a3)
+            update:  (q + h q_dot + h^2/6 (a1 + a2 + a3),  q_dot + h/6 (a1 + 2 a2 + 2 a3 + a4))
+        """
         if not (math.isfinite(dt) and dt > 0.0):
             raise ConfigError(f'dt = {dt} must be finite and > 0')
         tau = self.saturate(tau)
         steps = max(1, math.ceil(dt / self.config.max_step - 1e-9))
-        h = dt / steps
-        q, v = state.q.copy(), state.v.copy()
+        *stages, update = self._tableau(dt / steps)
+        Y, point = self._Y, self._point
+        q_s, v_s = point  # views: a stage's (q, v)
+        c2, c3, c4 = stages
+        aba, model, data, friction = pin.aba, self.model, self.data, self.friction
+        hard_stops = self.config.hard_stops
+        q, v = state.q, state.v
         for _ in range(steps):
-            k1q, k1v = v, self.acceleration(q, v, tau)
-            k2q, k2v = v + 0.5 * h * k1v, self.acceleration(q + 0.5 * h * k1q,
-                                                            v + 0.5 * h * k1v, tau)
-            k3q, k3v = v + 0.5 * h * k2v, self.acceleration(q + 0.5 * h * k2q,
-                                                            v + 0.5 * h * k2v, tau)
-            k4q, k4v = v + h * k3v, self.acceleration(q + h * k3q, v + h * k3v, tau)
-            q = q + (h / 6.0) * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
-            v = v + (h / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-            if self.config.hard_stops:
+            Y[0], Y[1] = q, v
+            Y[2] = aba(model, data, q, v, tau - friction * v)
+            np.dot(c2, Y, out=point)
+            Y[3] = aba(model, data, q_s, v_s, tau - friction * v_s)
+            np.dot(c3, Y, out=point)
+            Y[4] = aba(model, data, q_s, v_s, tau - friction * v_s)
+            np.dot(c4, Y, out=point)
+            Y[5] = aba(model, data, q_s, v_s, tau - friction * v_s)
+            q, v = np.dot(update, Y)  # a new array: its rows are the new state
+            if hard_stops and not self._within(q):
                 q, v = self._hard_stop(q, v)
         return PlantState(q, v)
+
+    def _tableau(self, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The stage 2, 3, 4 and update coefficients of :meth:`step` for sub-step ``h`` [s].
+
+        Each is a 2 x 6 matrix over the rows (q, v, a1..a4), a polynomial in h; the last
+        h is kept (lockstep and the offline loop use one h; real time a new one a tick).
+        """
+        if h != self._tableau_h:
+            T = self._T
+            np.multiply(self._T1, h, out=T)
+            T += self._T0
+            T += (h * h) * self._T2
+            self._tableau_h = h
+        return self._stages
+
+    def _within(self, q: np.ndarray) -> bool:
+        """Whether q is inside its limits (compared as floats: cheaper than a reduction)."""
+        values = q.tolist()
+        return (all(map(operator.le, self._q_low_list, values))
+                and all(map(operator.le, values, self._q_high_list)))
 
     def _hard_stop(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Clamp q to the limits and kill the velocity into a stop (inelastic impact)."""
         low, high = q < self.q_low, q > self.q_high
-        if not (low.any() or high.any()):
-            return q, v
         v = v.copy()
         v[low] = np.maximum(v[low], 0.0)
         v[high] = np.minimum(v[high], 0.0)

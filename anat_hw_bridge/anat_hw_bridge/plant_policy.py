@@ -138,3 +138,113 @@ class LockstepStepper:
         if timeout:
             self.timed_out = True
         return republish, timeout
+
+
+@dataclass(frozen=True)
+class AnswerReport:
+    """The real-time loop as the plant saw it, from the first period.
+
+    ``periods`` [count] the periods of the timeline so far (from the moment the loop
+    closed, the arrival of the first command, to the newest state, at the nominal
+    period; before it the controller was still starting), ``sent`` the states that went
+    out (a tick that came more than a
+    period late skips periods: sent < periods); ``on_time`` answered before the next
+    state went out, ``late`` answered after it, ``missed`` the periods without an answer
+    in time, skipped ones included. Latencies [ms] run from a state's send to the
+    arrival of the command that answers it, both on the plant's own clock (the command
+    carries the state's stamp, which the plant itself wrote).
+    """
+
+    periods: int
+    sent: int
+    on_time: int
+    late: int
+    missed: int
+    latency_p50_ms: float
+    latency_p99_ms: float
+    latency_max_ms: float
+    latency_max_at_s: float = float('nan')  # [s] after the loop closed
+
+    @property
+    def on_time_fraction(self) -> float:
+        """on_time / periods: of the nominal periods, those answered in time."""
+        return self.on_time / self.periods if self.periods else 0.0
+
+
+class AnswerMonitor:
+    """Which states got their command within the period, and how fast.
+
+    :meth:`published` opens a period at the stamp the plant sent (its own clock),
+    closing the previous one; :meth:`answered` takes a command's stamp and arrival time.
+    Only commands for one of the last ``keep`` stamps count (others are not answers).
+    ``period_ns`` [ns] is the nominal period, which counts the periods a late tick
+    skipped. Latencies go into a histogram of ``bin_ns`` bins up to ``bins`` x ``bin_ns``
+    (the percentiles' resolution; the maximum is exact), so that memory and the cost of a
+    report stay fixed however long the robot runs.
+    """
+
+    def __init__(self, period_ns: int, keep: int = 64, bin_ns: int = 5_000,
+                 bins: int = 20_000) -> None:
+        """Nothing sent yet."""
+        self.period_ns = int(period_ns)
+        self.first: int | None = None  # the state open when the first command came [ns]
+        self.keep = int(keep)
+        self.bin_ns = int(bin_ns)
+        self.histogram = [0] * int(bins)  # the last bin holds everything beyond
+        self.open: dict[int, int] = {}  # stamp -> send time [ns], newest last
+        self.current: int | None = None  # stamp of the open period
+        self.answered_current = False
+        self.periods = self.on_time = self.late = 0
+        self.max_latency_ns = -1
+        self.max_latency_stamp_ns = 0
+
+    def published(self, stamp_ns: int, sent_ns: int) -> None:
+        """A state stamped ``stamp_ns`` went out at ``sent_ns`` [ns]; the last period closes."""
+        if self.current is not None and self.first is not None:
+            self.periods += 1
+            self.on_time += int(self.answered_current)
+        self.current, self.answered_current = int(stamp_ns), False
+        self.open[int(stamp_ns)] = int(sent_ns)
+        if len(self.open) > self.keep:
+            del self.open[next(iter(self.open))]
+
+    def answered(self, stamp_ns: int, arrival_ns: int) -> int | None:
+        """A command answering ``stamp_ns`` arrived at ``arrival_ns``: its latency [ns]."""
+        sent = self.open.pop(int(stamp_ns), None)
+        if sent is None:
+            return None  # not one of ours, or answered already
+        if self.first is None:
+            # The loop is closed: the periods count from the state now open. The first
+            # answer (the controller's first callback) is start-up, not a period.
+            self.first = self.current
+            if int(stamp_ns) != self.current:
+                return None
+        latency = int(arrival_ns) - sent
+        self.histogram[min(max(latency, 0) // self.bin_ns, len(self.histogram) - 1)] += 1
+        if latency > self.max_latency_ns:
+            self.max_latency_ns, self.max_latency_stamp_ns = latency, int(stamp_ns)
+        if int(stamp_ns) == self.current:
+            self.answered_current = True
+        else:
+            self.late += 1
+        return latency
+
+    def report(self) -> AnswerReport:
+        """The figures of the closed periods so far (the open one is not counted).
+
+        A percentile is the upper edge of the histogram bin it falls in.
+        """
+        counts = np.cumsum(self.histogram)
+        nan = float('nan')
+        p50 = p99 = top = at = nan
+        if counts[-1] > 0:
+            p50, p99 = ((float(np.searchsorted(counts, f * counts[-1])) + 1) * self.bin_ns
+                        * 1e-6 for f in (0.5, 0.99))
+            top = self.max_latency_ns * 1e-6
+            at = (self.max_latency_stamp_ns - (self.first or 0)) * 1e-9
+        timeline = 0
+        if self.first is not None and self.current is not None:
+            timeline = round((self.current - self.first) / self.period_ns)
+        periods = max(timeline, self.periods)
+        return AnswerReport(periods, self.periods, self.on_time, self.late,
+                            periods - self.on_time, p50, p99, top, at)

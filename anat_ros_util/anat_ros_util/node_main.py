@@ -1,29 +1,77 @@
-"""The Jazzy ``main()`` of every ANAT node."""
+"""The Jazzy ``main()`` of every ANAT node process: one node or several composed."""
 
 from __future__ import annotations
 
+import argparse
+import gc
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
 
 from anat_description.errors import AnatError
+from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor, spin
+from anat_ros_util.scheduling import apply_scheduling, parse_cpus
 
 
-def run_node(name: str, factory: Callable[[], Node], args: Sequence[str] | None = None
-             ) -> int:
-    """Init, build, spin, clean up; 2 if the configuration is refused.
+def process_options(label: str, args: Sequence[str] | None,
+                    parser: argparse.ArgumentParser | None = None) -> argparse.Namespace:
+    """The process's own options (before ``--ros-args``): ``--executor`` and ``parser``'s."""
+    parser = parser or argparse.ArgumentParser(prog=label)
+    parser.add_argument('--executor', choices=EXECUTORS, default=DEFAULT_EXECUTOR,
+                        help=f'the executor that spins the node(s) (default '
+                        f'{DEFAULT_EXECUTOR})')
+    parser.add_argument('--priority', type=int, default=0,
+                        help='SCHED_FIFO priority of the process, 1-99 (default 0: the '
+                        'normal scheduler)')
+    parser.add_argument('--cpus', default='',
+                        help="CPUs the process may run on, e.g. '1' or '0,2-3' (default all)")
+    argv = list(sys.argv if args is None else args)
+    return parser.parse_args(remove_ros_args(args=argv)[1:])
 
-    ``name`` labels the fatal message of a refused configuration.
+
+def run_nodes(factories: Sequence[tuple[str, Callable[[], Node]]],
+              args: Sequence[str] | None = None, executor: str = DEFAULT_EXECUTOR,
+              priority: int = 0, cpus: str = '') -> int:
+    """Init, build every (name, factory) node in order, spin them on one executor, clean up.
+
+    Returns 2 if a configuration is refused, with a message naming the node. The ROS
+    arguments (remaps, namespace, parameter files) apply to every node of the process,
+    as they would to each in its own process. ``priority`` and ``cpus``: see
+    :mod:`anat_ros_util.scheduling`; applied first, so the middleware's threads share it.
     """
-    rclpy.init(args=list(args) if args is not None else None)
-    node = None
+    label = factories[0][0] if factories else 'anat'
     try:
-        node = factory()
-        rclpy.spin(node)
+        warnings = apply_scheduling(priority, parse_cpus(cpus) if cpus else ())
+    except AnatError as exc:
+        print(f'[FATAL] [{label}]: {exc}', file=sys.stderr, flush=True)
+        return 2
+    for warning in warnings:
+        print(f'[WARN] [{label}]: {warning}', file=sys.stderr, flush=True)
+    # SIGINT and SIGTERM end the spin between two callbacks, never inside one (a
+    # KeyboardInterrupt in the middle of a plant step or a publish is noise at best).
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    rclpy.init(args=list(args) if args is not None else None,
+               signal_handler_options=SignalHandlerOptions.NO)
+    nodes: list[Node] = []
+    try:
+        for name, factory in factories:
+            label = name  # the node being built, for the message of a refused configuration
+            nodes.append(factory())
+        # What start-up built lives as long as the process: out of the collector's
+        # sight, a full collection stays short and does not stall a 1 kHz loop.
+        gc.collect()
+        gc.freeze()
+        spin(make_executor(executor), nodes, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -33,10 +81,18 @@ def run_node(name: str, factory: Callable[[], Node], args: Sequence[str] | None 
             raise
     except (AnatError, ParameterException) as exc:
         # A refused configuration at start-up: say why and exit non-zero.
-        print(f'[FATAL] [{name}]: {exc}', file=sys.stderr, flush=True)
+        print(f'[FATAL] [{label}]: {exc}', file=sys.stderr, flush=True)
         return 2
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def run_node(name: str, factory: Callable[[], Node], args: Sequence[str] | None = None
+             ) -> int:
+    """The ``main()`` of a one-node executable; ``--executor`` before ``--ros-args``."""
+    options = process_options(name, args)
+    return run_nodes([(name, factory)], args, options.executor, options.priority,
+                     options.cpus)

@@ -27,9 +27,9 @@ STATE_QOS = reliable_qos(10)
 #: in order. Receivers drop repeats.
 REFERENCE_QOS = reliable_qos(1000, latched=True)
 #: Per-tick records for recorders and the experiment (tracking_error, tool_position,
-#: the mock plant's true state): a deep queue, so that a recorder that falls behind for
-#: a while loses nothing.
-RECORD_QOS = reliable_qos(1000)
+#: the mock plant's true state): a deep queue (10 s at 1 kHz, 5 s of a lockstep run at
+#: twice real time), so that a recorder that falls behind for a while loses nothing.
+RECORD_QOS = reliable_qos(10000)
 #: Latched data (workspace_path): late joiners such as RViz still get the last message.
 LATCHED_QOS = reliable_qos(1, latched=True)
 #: /diagnostics, as diagnostic_aggregator expects.

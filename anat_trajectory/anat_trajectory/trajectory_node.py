@@ -25,6 +25,7 @@ from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import LATCHED_QOS, REFERENCE_QOS
+from anat_ros_util.stamps import steady_ns
 from anat_trajectory.rectangle import Rectangle
 from anat_trajectory.trajectory_params import TRAJECTORY_SPEC
 
@@ -68,7 +69,7 @@ class RectangleTrajectoryNode(Node):
     def _publish(self) -> None:
         """Publish every grid point up to now + lookahead, in one message."""
         now_ns = self.get_clock().now().nanoseconds
-        self.monitor.tick(self.steady.now().nanoseconds * 1e-9)
+        self.monitor.tick(steady_ns() * 1e-9)
         if self.anchor_ns is None:
             # Discovery can take seconds on a loaded machine: the timeline starts only
             # once the receivers are matched, so nobody joins in the middle of a motion.

@@ -1,0 +1,43 @@
+"""``anat_benchmark --quick``: every section runs and writes both result files."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from ros_helpers import leftover_processes
+
+
+def test_quick_benchmark_runs_every_section(tmp_path):
+    """The quick variant: cores, ping-pong, loop, rates, lockstep; JSON and markdown.
+
+    A smoke test, not a measurement: it checks that each figure is there and sane, not
+    that a floor is met (that is for ``make bench`` on a quiet machine).
+    """
+    out = tmp_path / 'bench'
+    result = subprocess.run([sys.executable, '-m', 'anat_bringup.benchmark', '--quick',
+                             '--out', str(out)], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    results = json.loads((out / 'results.json').read_text())
+    assert results['machine']['cores'] >= 1 and results['quick'] is True
+    cores = results['cores']
+    for key in ('anat5', 'anat7'):
+        rows = cores[key]['rows']
+        assert all(0.0 < row['min_us'] <= row['us'] <= row['max_us'] for row in rows.values())
+        assert 0.5 < cores[key]['law_ratio'] < 20 and 0.5 < cores[key]['plant_ratio'] < 20
+    assert [c['joints'] for c in cores['chains']] == [10, 20, 30]
+    assert len(results['pingpong']) == 4
+    assert all(p['answered'] > 0 for p in results['pingpong']), results['pingpong']
+    for layout, loop in results['loop'].items():
+        assert 0.5 < loop['on_time_fraction'] <= 1.0, (layout, loop)
+        assert 0.0 < loop['command_latency_p50_ms'] <= loop['command_latency_p99_ms']
+        assert loop['max_joint_error_rad'] < 0.075
+    assert set(results['rates']) == set(results['loop'])
+    for layout, lock in results['lockstep'].items():
+        assert lock['ticks'] == lock['expected_ticks'], layout
+        assert lock['real_time_factor'] > 0.1, layout
+    text = (out / 'results.md').read_text()
+    for heading in ('## 1.', '## 2.', '## 3.', '## 4.', '## 5.', '## Floors'):
+        assert heading in text
+    assert not leftover_processes('anat_bench_') and not leftover_processes('pingpong_cli')

@@ -1,0 +1,50 @@
+"""The executor a node process spins, by name, and the one way to spin it.
+
+'single' is rclpy's SingleThreadedExecutor. 'events' is
+``rclpy.experimental.EventsExecutor``, which dispatches from C++ and cuts the round trip
+by about a third here; on rclpy 7.1 its ``spin()`` busy-loops without delivering, so it
+is spun with ``spin_once`` in a loop, which works. One process may hold several nodes
+(composition): they share the executor, and a message between them never leaves the
+process's DDS participant.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Sequence
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.node import Node
+
+from anat_description.errors import ConfigError
+
+#: The executor names a node process accepts (``--executor``).
+EXECUTORS = ('single', 'events')
+DEFAULT_EXECUTOR = 'events'
+
+
+def make_executor(name: str, context: Context | None = None) -> Executor:
+    """The executor called ``name``; ConfigError listing the names otherwise."""
+    if name == 'single':
+        return SingleThreadedExecutor(context=context)
+    if name == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    raise ConfigError(f'executor {name!r} is not one of {list(EXECUTORS)}')
+
+
+def spin(executor: Executor, nodes: Sequence[Node], stop: threading.Event | None = None,
+         context: Context | None = None) -> None:
+    """Add ``nodes`` and spin until ``stop`` is set or the context shuts down."""
+    for node in nodes:
+        executor.add_node(node)
+    ok_context = context if context is not None else rclpy.get_default_context()
+    stop = stop if stop is not None else threading.Event()
+    try:
+        while ok_context.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        for node in nodes:
+            executor.remove_node(node)

@@ -1,0 +1,59 @@
+"""Real-time scheduling of a control process: SCHED_FIFO priority and CPU affinity (Linux).
+
+A 1 kHz loop on a shared machine misses periods when the kernel hands its core to
+another process for a time slice. As ros2_control's controller manager does (its
+``thread_priority`` of 50), a loop process asks for SCHED_FIFO, which preempts every
+normal process; without the right (root, CAP_SYS_NICE or an ``rtprio`` limit in
+/etc/security/limits.conf) it says so and runs on the default scheduler. Call it before
+``rclpy.init``: the middleware's threads, created later, inherit it. Pure (no rclpy).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+from anat_description.errors import ConfigError
+
+#: SCHED_FIFO priorities Linux accepts; 0 means the default scheduler.
+PRIORITIES = range(0, 100)
+
+
+def parse_cpus(text: str) -> tuple[int, ...]:
+    """'0,2-3' -> (0, 2, 3); ConfigError for anything else."""
+    cpus: list[int] = []
+    try:
+        for part in (p.strip() for p in text.split(',') if p.strip()):
+            low, _, high = part.partition('-')
+            cpus.extend(range(int(low), int(high or low) + 1))
+    except ValueError:
+        raise ConfigError(f"cpus = {text!r} must be a list like '1' or '0,2-3'") from None
+    if not cpus or min(cpus) < 0:
+        raise ConfigError(f"cpus = {text!r} must name CPUs >= 0, like '1' or '0,2-3'")
+    return tuple(sorted(set(cpus)))
+
+
+def apply_scheduling(priority: int, cpus: Sequence[int] = ()) -> list[str]:
+    """Ask for SCHED_FIFO ``priority`` (0: leave the scheduler) and the CPU set ``cpus``.
+
+    Returns the warnings (what could not be had, and why); raises ConfigError for a
+    priority outside 0..99.
+    """
+    if priority not in PRIORITIES:
+        raise ConfigError(f'priority = {priority} must be in [0, 99] (0: no real-time '
+                          'scheduling)')
+    warnings = []
+    if cpus:
+        try:
+            os.sched_setaffinity(0, set(cpus))
+        except (OSError, ValueError) as exc:
+            warnings.append(f'could not run on CPUs {list(cpus)} ({exc}); running on '
+                            f'{sorted(os.sched_getaffinity(0))}')
+    if priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (OSError, AttributeError) as exc:
+            warnings.append(f'could not get SCHED_FIFO priority {priority} ({exc}); running '
+                            'on the default scheduler (needs root, CAP_SYS_NICE or an rtprio '
+                            'limit)')
+    return warnings
