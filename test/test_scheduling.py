@@ -10,7 +10,7 @@ import pytest
 
 from anat_description.errors import ConfigError
 from anat_ros_util.executors import EXECUTORS, make_executor
-from anat_ros_util.scheduling import apply_scheduling, parse_cpus
+from anat_ros_util.scheduling import apply_affinity, apply_priority, check_priority, parse_cpus
 
 
 def test_cpu_lists_parse_like_taskset():
@@ -25,16 +25,31 @@ def test_cpu_lists_parse_like_taskset():
 def test_priority_outside_linux_range_is_refused():
     """SCHED_FIFO priorities are 1..99; 0 leaves the scheduler alone."""
     with pytest.raises(ConfigError, match=r'priority = 100 must be in \[0, 99\]'):
-        apply_scheduling(100)
-    assert apply_scheduling(0) == []
+        check_priority(100)
+    with pytest.raises(ConfigError, match=r'priority = -1 must be in'):
+        apply_priority(-1)
+    assert apply_priority(0) == [] and apply_affinity(()) == []
 
 
 def test_fifo_and_affinity_are_applied_or_reported():
-    """In a child process: FIFO 10 on CPU 0 is taken where permitted, else reported."""
-    code = ('import os, sys\n'
-            'from anat_ros_util.scheduling import apply_scheduling\n'
-            'w = apply_scheduling(10, (0,))\n'
+    """In a child process: CPU 0 for all, FIFO 10 for the calling thread only.
+
+    A thread started before keeps the normal scheduler: the middleware's threads must
+    not be SCHED_FIFO (one that spins would starve another on the same core).
+    """
+    code = ('import os, sys, threading\n'
+            'from anat_ros_util.scheduling import apply_affinity, apply_priority\n'
+            'w = apply_affinity((0,))\n'
+            'seen = {}\n'
+            'go = threading.Event()\n'
+            'def other():\n'
+            '    go.wait()\n'
+            '    seen["other"] = os.sched_getscheduler(0)\n'
+            't = threading.Thread(target=other); t.start()\n'
+            'w += apply_priority(10)\n'
+            'go.set(); t.join()\n'
             'fifo = os.sched_getscheduler(0) == os.SCHED_FIFO\n'
+            'assert seen["other"] != os.SCHED_FIFO\n'
             'print(fifo, sorted(os.sched_getaffinity(0)), len(w))\n'
             'sys.exit(0 if fifo or any("SCHED_FIFO" in x for x in w) else 1)\n')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,

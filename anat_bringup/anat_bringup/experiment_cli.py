@@ -398,10 +398,15 @@ def run(args: argparse.Namespace) -> int:
         # Lockstep has no deadline: a real-time priority or a core of its own there would
         # only starve the rest of the graph while the loop waits for it.
         priority = args.loop_priority if not lockstep else 0
-        loop_cpus, other_cpus = ((), ()) if lockstep else split_cpus(args.loop_cpus)
+        groups = process_groups(args.layout)
+        # 'auto' pins a loop that is one process; the plant and the controller in two
+        # processes on one core would wait on each other's middleware threads.
+        one_loop = sum(group.runs_loop for group in groups) == 1
+        choice = args.loop_cpus if (one_loop or args.loop_cpus != 'auto') else 'none'
+        loop_cpus, other_cpus = ((), ()) if lockstep else split_cpus(choice)
         if other_cpus:
             os.sched_setaffinity(0, set(other_cpus))  # this command's recorder too
-        for group in process_groups(args.layout):
+        for group in groups:
             module, group_options = group.command()
             processes.start(group.name, module, ros_args, [*group_options, *group.options(
                 args.executor, priority, cpu_list(loop_cpus), cpu_list(other_cpus))])
@@ -525,9 +530,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help='ROS_DOMAIN_ID for the run (default: the exported '
                         'ROS_DOMAIN_ID, else an isolated one, printed)')
     parser.add_argument('--loop-cpus', default='auto',
-                        help="CPUs of the loop's processes in real time: 'auto' (the last "
-                        "CPU for the loop, the others for the rest), 'none', or a list like "
-                        "'3' or '2-3' (default auto)")
+                        help="CPUs of the loop's processes in real time: 'auto' (when the "
+                        "loop is one process, the last CPU for it, the others for the rest), "
+                        "'none', or a list like '3' or '2-3' (default auto)")
     parser.add_argument('--wait-for-listeners', type=int, default=0,
                         help='start the motion only once this many more subscribers of '
                         'workspace_reference (an RViz, a bag recorder) are matched')

@@ -133,8 +133,9 @@ class MockPlantNode(Node):
         elif self.watchdog.brake.on:
             self._hold()
         self.measured = None  # the state moved (or time passed): measure anew
+        sent_ns = steady_ns()  # latency counts from before the state goes out
         self._publish_state(now_ns)
-        self.answers.published(now_ns, steady_ns())
+        self.answers.published(now_ns, sent_ns)
 
     # lockstep ----------------------------------------------------------------------
     def _lockstep_step(self, tau: np.ndarray) -> None:

@@ -18,7 +18,7 @@ from rclpy.utilities import remove_ros_args
 
 from anat_description.errors import AnatError
 from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor, spin
-from anat_ros_util.scheduling import apply_scheduling, parse_cpus
+from anat_ros_util.scheduling import apply_affinity, apply_priority, check_priority, parse_cpus
 
 
 def process_options(label: str, args: Sequence[str] | None,
@@ -45,11 +45,13 @@ def run_nodes(factories: Sequence[tuple[str, Callable[[], Node]]],
     Returns 2 if a configuration is refused, with a message naming the node. The ROS
     arguments (remaps, namespace, parameter files) apply to every node of the process,
     as they would to each in its own process. ``priority`` and ``cpus``: see
-    :mod:`anat_ros_util.scheduling`; applied first, so the middleware's threads share it.
+    :mod:`anat_ros_util.scheduling`; the CPUs apply to every thread, the priority to the
+    thread that spins, once the middleware's threads exist.
     """
     label = factories[0][0] if factories else 'anat'
     try:
-        warnings = apply_scheduling(priority, parse_cpus(cpus) if cpus else ())
+        check_priority(priority)
+        warnings = apply_affinity(parse_cpus(cpus) if cpus else ())
     except AnatError as exc:
         print(f'[FATAL] [{label}]: {exc}', file=sys.stderr, flush=True)
         return 2
@@ -71,7 +73,10 @@ def run_nodes(factories: Sequence[tuple[str, Callable[[], Node]]],
         # sight, a full collection stays short and does not stall a 1 kHz loop.
         gc.collect()
         gc.freeze()
-        spin(make_executor(executor), nodes, stop)
+        spinner = make_executor(executor)
+        for warning in apply_priority(priority):
+            print(f'[WARN] [{label}]: {warning}', file=sys.stderr, flush=True)
+        spin(spinner, nodes, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:

@@ -4,8 +4,13 @@ A 1 kHz loop on a shared machine misses periods when the kernel hands its core t
 another process for a time slice. As ros2_control's controller manager does (its
 ``thread_priority`` of 50), a loop process asks for SCHED_FIFO, which preempts every
 normal process; without the right (root, CAP_SYS_NICE or an ``rtprio`` limit in
-/etc/security/limits.conf) it says so and runs on the default scheduler. Call it before
-``rclpy.init``: the middleware's threads, created later, inherit it. Pure (no rclpy).
+/etc/security/limits.conf) it says so and runs on the default scheduler.
+
+Only the thread that spins the executor gets the priority, once the middleware's
+threads exist (as ros2_control raises its update thread, not the DDS threads): two
+SCHED_FIFO threads on one core where one spins on a lock the other holds never come
+back, and Fast DDS threads do spin. The CPU set applies to the whole process, set
+before ``rclpy.init`` so that every thread inherits it. Pure (no rclpy).
 """
 
 from __future__ import annotations
@@ -33,27 +38,33 @@ def parse_cpus(text: str) -> tuple[int, ...]:
     return tuple(sorted(set(cpus)))
 
 
-def apply_scheduling(priority: int, cpus: Sequence[int] = ()) -> list[str]:
-    """Ask for SCHED_FIFO ``priority`` (0: leave the scheduler) and the CPU set ``cpus``.
-
-    Returns the warnings (what could not be had, and why); raises ConfigError for a
-    priority outside 0..99.
-    """
+def check_priority(priority: int) -> int:
+    """``priority`` if it is 0..99; ConfigError otherwise."""
     if priority not in PRIORITIES:
         raise ConfigError(f'priority = {priority} must be in [0, 99] (0: no real-time '
                           'scheduling)')
-    warnings = []
-    if cpus:
-        try:
-            os.sched_setaffinity(0, set(cpus))
-        except (OSError, ValueError) as exc:
-            warnings.append(f'could not run on CPUs {list(cpus)} ({exc}); running on '
-                            f'{sorted(os.sched_getaffinity(0))}')
-    if priority > 0:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        except (OSError, AttributeError) as exc:
-            warnings.append(f'could not get SCHED_FIFO priority {priority} ({exc}); running '
-                            'on the default scheduler (needs root, CAP_SYS_NICE or an rtprio '
-                            'limit)')
-    return warnings
+    return priority
+
+
+def apply_affinity(cpus: Sequence[int]) -> list[str]:
+    """Run this process (and the threads it starts later) on ``cpus``; the warnings."""
+    if not cpus:
+        return []
+    try:
+        os.sched_setaffinity(0, set(cpus))
+    except (OSError, ValueError) as exc:
+        return [f'could not run on CPUs {list(cpus)} ({exc}); running on '
+                f'{sorted(os.sched_getaffinity(0))}']
+    return []
+
+
+def apply_priority(priority: int) -> list[str]:
+    """SCHED_FIFO ``priority`` for the calling thread only (0: leave it); the warnings."""
+    if check_priority(priority) == 0:
+        return []
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))  # 0: this thread
+    except (OSError, AttributeError) as exc:
+        return [f'could not get SCHED_FIFO priority {priority} ({exc}); running on the '
+                'default scheduler (needs root, CAP_SYS_NICE or an rtprio limit)']
+    return []
