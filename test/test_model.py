@@ -135,6 +135,7 @@ def test_reorder_matches_by_name(anat):
     np.testing.assert_array_equal(anat.reorder(names, values * 2), [2, 4, 6, 8, 10])
     with pytest.raises(InvalidInput, match=r'2 names but 3 values'):
         anat.reorder(names[:2], values[:3])
+    np.testing.assert_array_equal(anat.order(names), [2, 4, 3, 5, 0])  # where each sits
 
 
 def test_reorder_refuses_a_joint_given_twice(anat):

@@ -35,7 +35,7 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from anat_bringup.graph import LAYOUTS, MODES, GraphPlan, check_layout, plan_graph, process_groups
+from anat_bringup.graph import LAYOUTS, MODES, GraphPlan, plan_graph, process_groups
 from anat_bringup.metrics import ErrorAccumulator, Metrics, format_table
 from anat_description.errors import AnatError, ConfigError
 from anat_description.model import AnatModel
@@ -395,9 +395,8 @@ def run(args: argparse.Namespace) -> int:
         failure = None
         # All at once: the trajectory starts its timeline only when the recorder, armed
         # once it hears the loop, listens too.
-        # Lockstep has no deadline: a real-time priority or a core of its own there would
-        # only starve the rest of the graph while the loop waits for it.
-        priority = args.loop_priority if not lockstep else 0
+        # Lockstep has no deadline: no real-time priority, no core of its own.
+        priority = plan.loop_priority(args.loop_priority)
         groups = process_groups(args.layout)
         # 'auto' pins a loop that is one process; the plant and the controller in two
         # processes on one core would wait on each other's middleware threads.
@@ -429,7 +428,7 @@ def run(args: argparse.Namespace) -> int:
         rclpy.try_shutdown()
     document = {**metrics.to_dict(), **extra, 'namespace': plan.namespace,
                 'domain_id': domain, 'layout': args.layout, 'executor': args.executor,
-                'loop_priority': args.loop_priority if not lockstep else 0,
+                'loop_priority': plan.loop_priority(args.loop_priority),
                 'loop_cpus': list(loop_cpus), 'cpu_fraction': cpu}
     if not lockstep:
         document['loop'] = recorder.loop_figures()
@@ -542,7 +541,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help='wall-clock limit for the nodes to come up [s]')
     args = parser.parse_args(argv)
     try:
-        check_layout(args.layout)
         return run(args)
     except AnatError as exc:
         print(f'anat_experiment: {exc}', file=sys.stderr)

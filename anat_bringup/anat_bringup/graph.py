@@ -151,6 +151,14 @@ class GraphPlan:
         spec = next(n.spec for n in NODES if n.name == node)
         return spec.config(self.values[node])
 
+    def loop_priority(self, requested: int) -> int:
+        """The loop's SCHED_FIFO priority: ``requested`` in real time, 0 in lockstep.
+
+        Lockstep has no deadline: a real-time priority there would only starve the rest
+        of the graph while the loop waits for it.
+        """
+        return requested if self.mode == 'realtime' else 0
+
     def parameter_file(self) -> dict[str, Any]:
         """The graph's own settings as a ROS parameters file (applied after the user's)."""
         return {f'/**/{name}': {'ros__parameters': params}

@@ -47,9 +47,8 @@ def _nodes(context, *args, **kwargs):
                                          delete=False) as handle:
             yaml.safe_dump(plan.parameter_file(), handle, sort_keys=False)
         generated = handle.name
-    priority = int(LaunchConfiguration('loop_priority').perform(context) or 0)
-    if plan.mode == 'lockstep':  # no deadline: a real-time priority would starve the rest
-        priority = 0
+    priority = plan.loop_priority(int(LaunchConfiguration('loop_priority').perform(context)
+                                      or 0))
     entries = plan.launch_entries(_shipped_config, layout=layout,
                                   executor=LaunchConfiguration('executor').perform(context),
                                   loop_priority=priority, generated_file=generated)

@@ -208,6 +208,12 @@ def test_launch_defaults_are_realtime_composed_without_a_file(monkeypatch):
     assert settings[f'/**/{PLANT}']['ros__parameters']['mode'] == 'realtime'
 
 
+def test_the_loop_is_real_time_only_in_real_time():
+    """Lockstep has no deadline: the loop's SCHED_FIFO priority is 0 there."""
+    assert plan_graph('realtime').loop_priority(50) == 50
+    assert plan_graph('lockstep').loop_priority(50) == 0
+
+
 def test_process_groups_of_each_layout():
     """composed: loop | reference pipeline; one_process: all; processes: one each."""
     names = {layout: [[n.name for n in g.nodes] for g in process_groups(layout)]

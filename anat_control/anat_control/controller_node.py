@@ -109,7 +109,7 @@ class ControllerNode(Node):
     def _on_reference(self, msg: JointTrajectory) -> None:
         names = tuple(msg.joint_names)
         try:
-            order = self.anat.reorder(names, np.arange(len(names), dtype=float)).astype(int)
+            order = self.anat.order(names)
             if len(names) != self.anat.nq:
                 raise InvalidInput(f'joint_reference names {list(names)}; expected '
                                    f'{self.names}')

@@ -104,11 +104,6 @@ class HierarchicalLaw:
                       self._u, self._scratch, self.kp, self.kd)
         self._batch = (1, self._pool, self._q_bar, self._v_bar, self._a_bar, self._tau_bar)
 
-    def auxiliary_input(self, q: np.ndarray, v: np.ndarray, q_d: np.ndarray,
-                        v_d: np.ndarray, a_d: np.ndarray) -> np.ndarray:
-        """Return u of eq. (19) for every joint [m/s^2, rad/s^2]."""
-        return a_d + self.kd * (v_d - v) + self.kp * (q_d - q)
-
     def compute(self, q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray,
                 a_d: np.ndarray) -> np.ndarray:
         """Return tau [N, N.m] of eq. (18) for measured (q, v) and reference (q_d, v_d, a_d).

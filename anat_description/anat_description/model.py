@@ -99,11 +99,17 @@ class AnatModel:
         """
         if len(names) != len(values):
             raise InvalidInput(f'{len(names)} names but {len(values)} values')
+        return np.asarray(values, dtype=float)[self.order(names)]
+
+    def order(self, names: list[str] | tuple[str, ...]) -> np.ndarray:
+        """Where each active joint's value sits in a message listing ``names``.
+
+        ``values[order]`` is then in model order. Checked (unknown, missing, twice) once
+        per name order and cached: a node sees the same order every message.
+        """
         key = tuple(names)
-        order = self._orders.get(key)
-        if order is None:
-            order = self._order(key)
-        return np.asarray(values, dtype=float)[order]
+        cached = self._orders.get(key)
+        return cached if cached is not None else self._order(key)
 
     def _order(self, names: tuple[str, ...]) -> np.ndarray:
         """Check the name order ``names`` and remember where each active joint is in it."""

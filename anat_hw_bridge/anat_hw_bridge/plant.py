@@ -107,10 +107,6 @@ class Plant:
         self._stages = (self._T[0], self._T[1], self._T[2], self._T[3])
         self._tableau_h = math.nan
 
-    def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Joint accelerations of eq. (1): ABA with tau minus the viscous friction F v."""
-        return pin.aba(self.model, self.data, q, v, tau - self.friction * v)  # a new array
-
     def saturate(self, tau: object) -> np.ndarray:
         """Return ``tau`` checked finite and clamped to the effort limits [N, N.m]."""
         if not (type(tau) is np.ndarray and tau.dtype is _F8 and tau.shape == self._shape

@@ -163,7 +163,7 @@ class AnswerReport:
     latency_p50_ms: float
     latency_p99_ms: float
     latency_max_ms: float
-    latency_max_at_s: float = float('nan')  # [s] after the loop closed
+    latency_max_at_s: float  # [s] after the loop closed
 
     @property
     def on_time_fraction(self) -> float:
