@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 
 from anat_description.errors import ConfigError, InvalidInput
+from anat_description.model import load_model
 from anat_hw_bridge.plant import Plant, PlantConfig, PlantState
 
 G = 9.81  # [m/s^2]
@@ -77,6 +78,49 @@ def test_hard_stop_catches_the_fall(anat):
         state = plant.step(state, np.zeros(5), 1e-3)
     assert state.q[0] == anat.model.lowerPositionLimit[0]
     assert state.v[0] == 0.0
+
+
+def textbook_rk4(plant: Plant, state: PlantState, tau: np.ndarray, dt: float) -> PlantState:
+    """Classical RK4 written out: four ABA stages a sub-step, friction on each stage."""
+    steps = max(1, int(np.ceil(dt / plant.config.max_step - 1e-9)))
+    h, q, v = dt / steps, state.q.copy(), state.v.copy()
+    tau = np.clip(tau, -plant.effort_limit, plant.effort_limit)
+
+    def a(q_s, v_s):
+        return pin.aba(plant.model, plant.data, q_s, v_s, tau - plant.friction * v_s)
+
+    for _ in range(steps):
+        k1q, k1v = v, a(q, v)
+        k2q, k2v = v + h / 2 * k1v, a(q + h / 2 * k1q, v + h / 2 * k1v)
+        k3q, k3v = v + h / 2 * k2v, a(q + h / 2 * k2q, v + h / 2 * k2v)
+        k4q, k4v = v + h * k3v, a(q + h * k3q, v + h * k3v)
+        q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return PlantState(q, v)
+
+
+@pytest.mark.parametrize('locked', [None, {}], ids=['5 joints', '7 joints'])
+def test_step_is_classical_rk4(locked):
+    """The stage maps of Plant.step give the textbook RK4, for any dt, in any order."""
+    anat = load_model(locked=locked)
+    plant = Plant(anat.model, PlantConfig(hard_stops=False))
+    rng = np.random.default_rng(7)
+    for dt in (1e-3, 0.9e-3, 4e-3, 1e-4, 1e-3):  # new sub-step lengths, then an old one
+        q = anat.neutral() + 0.3 * rng.normal(size=anat.nq)
+        v, tau = rng.normal(size=anat.nq), 10 * rng.normal(size=anat.nq)
+        got = plant.step(PlantState(q, v), tau, dt)
+        want = textbook_rk4(plant, PlantState(q, v), tau, dt)
+        np.testing.assert_allclose(got.q, want.q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got.v, want.v, rtol=0, atol=1e-10)
+        assert not np.shares_memory(got.q, plant._buffers[0][0])  # the caller owns it
+
+
+def test_saturate_returns_a_copy_within_the_limits(anat):
+    """saturate never hands back the caller's array: the caller may change it later."""
+    plant = Plant(anat.model)
+    tau = np.ones(anat.nq)
+    out = plant.saturate(tau)
+    assert out is not tau and np.array_equal(out, tau)
 
 
 def test_effort_saturates_at_urdf_limits(anat):

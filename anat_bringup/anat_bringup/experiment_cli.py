@@ -43,9 +43,9 @@ from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
 from anat_ros_util.qos import DIAGNOSTICS_QOS, LATCHED_QOS, reliable_qos
 from anat_ros_util.scheduling import parse_cpus
 
-#: The recorder's queues hold a whole run's bursts; the latched one also the history.
-DEEP_RECORD_QOS = reliable_qos(20000)
-DEEP_REFERENCE_QOS = reliable_qos(20000, latched=True)
+#: The recorder's queues hold a whole run's bursts, and the history its writers kept
+#: for late joiners (the records and the references are latched).
+DEEP_LATCHED_QOS = reliable_qos(20000, latched=True)
 #: As ros2_control's controller manager (thread_priority 50).
 DEFAULT_LOOP_PRIORITY = 50
 #: ROS_DOMAIN_ID values that Fast DDS accepts.
@@ -106,19 +106,19 @@ class Recorder(Node):
         self.newest_tool = -1
         self.newest_true = -1
         self.error_sub = self.create_subscription(
-            JointState, 'anat_controller/tracking_error', self._on_error, DEEP_RECORD_QOS)
+            JointState, 'anat_controller/tracking_error', self._on_error, DEEP_LATCHED_QOS)
         self.tool_sub = self.create_subscription(PointStamped, 'tool_position', self._on_tool,
-                                                 DEEP_RECORD_QOS)
+                                                 DEEP_LATCHED_QOS)
         self.true_sub = (self.create_subscription(
             JointState, 'anat_mock_plant/true_joint_states', self._on_true_state,
-            DEEP_RECORD_QOS) if true_state else None)
+            DEEP_LATCHED_QOS) if true_state else None)
         self.armed = False
         # (stamp [ns], arrival [s, monotonic]) of the first and last record of the motion.
         self.first_motion: tuple[int, float] | None = None
         self.last_motion: tuple[int, float] | None = None
         if true_state:
             self.create_subscription(JointTrajectory, 'joint_reference',
-                                     self._on_joint_reference, DEEP_REFERENCE_QOS)
+                                     self._on_joint_reference, DEEP_LATCHED_QOS)
         self.create_subscription(PathMsg, 'workspace_path', self._on_path, LATCHED_QOS)
         self.plant_name = f"{namespace.rstrip('/')}/anat_mock_plant"
         self.plant_status: dict[str, str] = {}  # the plant's newest diagnostics values
@@ -154,7 +154,7 @@ class Recorder(Node):
         """
         if not self.armed:
             self.create_subscription(MultiDOFJointTrajectory, 'workspace_reference',
-                                     self._on_workspace_reference, DEEP_REFERENCE_QOS)
+                                     self._on_workspace_reference, DEEP_LATCHED_QOS)
             self.armed = True
 
     def _on_error(self, msg: JointState) -> None:

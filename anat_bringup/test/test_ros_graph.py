@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -136,9 +137,9 @@ def test_lockstep_with_noise_repeats_exactly_and_agrees_with_offline(tmp_path):
     assert second.returncode == 0, second.stdout + second.stderr
     assert (m1['layout'], m1['executor'], m2['layout'], m2['executor']) == (
         'composed', 'events', 'processes', 'single')
-    assert {k: m2[k] for k in SAME_KEYS + TRUE_KEYS} == {k: m1[k] for k in SAME_KEYS + TRUE_KEYS}
     for m in (m1, m2):  # every tick recorded, measured and true, so the figures compare
         assert m['ticks'] == m['expected_ticks'] == m['true_samples'], m
+    assert {k: m2[k] for k in SAME_KEYS + TRUE_KEYS} == {k: m1[k] for k in SAME_KEYS + TRUE_KEYS}
     # Sensor effects: the measured error is not the true one; both within the paper's.
     assert m1['max_abs_joint_error_rad'] != m1['max_abs_joint_error_true_rad']
     assert max(m1['max_abs_joint_error_true_rad']) < 0.075
@@ -238,20 +239,24 @@ def test_two_robots_in_two_namespaces_do_not_cross_talk(tmp_path):
 def test_every_topic_carries_what_it_says(tmp_path):
     """A separate subscriber sees each topic with its type, names, stamps and content.
 
-    The motion waits for the probe (``--wait-for-listeners 1``), so that it sees the
-    reference streams from their first point; two laps give the loop's topics time to be
-    discovered on a loaded machine.
+    The probe starts first, so that each node's first discovery announcements find it
+    (a participant that starts after them may wait for the next periodic one, seconds
+    later on a loaded machine); the motion waits for it (``--wait-for-listeners 1``), so
+    that it sees the reference streams from their first point; two laps give the loop's
+    topics time to flow.
     """
     domain = new_domain_id()
     params = short_lap(tmp_path, 'topics', 2.0)
     box: dict[str, Any] = {}
-    runner = threading.Thread(target=lambda: box.update(run=experiment(
-        tmp_path / 'run', domain, '--mode', 'lockstep', '--params', str(params), '--laps',
-        '2', '--wait-for-listeners', '1')))
-    runner.start()
-    seen = probe(domain, 'record', '16', str(tmp_path / 'seen.json'))
-    runner.join()
-    assert box['run'][0].returncode == 0, box['run'][0].stderr
+    watcher = threading.Thread(target=lambda: box.update(seen=probe(
+        domain, 'record', '20', str(tmp_path / 'seen.json'))))
+    watcher.start()
+    time.sleep(2.0)  # the probe's participant is up
+    run = experiment(tmp_path / 'run', domain, '--mode', 'lockstep', '--params', str(params),
+                     '--laps', '2', '--wait-for-listeners', '1')
+    watcher.join()
+    assert run[0].returncode == 0, run[0].stderr
+    seen = box['seen']
     assert seen.returncode == 0, seen.stderr
     data = json.loads((tmp_path / 'seen.json').read_text())
     types, got = data['types'], data['messages']

@@ -82,6 +82,9 @@ class MockPlantNode(Node):
         self.clock_msg = ClockMsg()
         self.state_pub = self.create_publisher(JointState, 'joint_states', STATE_QOS)
         self.true_pub = self.create_publisher(JointState, '~/true_joint_states', RECORD_QOS)
+        # Lockstep: the true state from the first step on (latched, so a recorder that
+        # matches late gets it too). Real time: only to a listener (it costs the loop).
+        self.true_always = self.config.mode == 'lockstep'
         self.diagnostics = DiagnosticsPublisher(self)
         self.clock_pub = (self.create_publisher(ClockMsg, '/clock', STATE_QOS)
                           if self.config.mode == 'lockstep' else None)
@@ -185,7 +188,7 @@ class MockPlantNode(Node):
         msg.position = q.tolist() + self.locked_values
         msg.velocity, msg.effort = v.tolist() + zeros, effort
         self.state_pub.publish(msg)
-        if self.true_pub.get_subscription_count() > 0:  # ground truth only for a listener
+        if self.true_always or self.true_pub.get_subscription_count() > 0:
             true = self.true_msg
             set_stamp(true.header.stamp, t_ns)
             true.position = self.state.q.tolist() + self.locked_values

@@ -90,36 +90,74 @@ class Plant:
         self._shape = (self.n,)
         self._zero = np.zeros(self.n)
         self._effort_low = -self.effort_limit
+        self._effort_low_list = self._effort_low.tolist()
+        self._effort_high_list = self.effort_limit.tolist()
         self._q_low_list, self._q_high_list = self.q_low.tolist(), self.q_high.tolist()
-        self._Y = np.zeros((6, self.n))  # rows q, v, a1, a2, a3, a4 of a sub-step
-        self._point = np.zeros((2, self.n))  # a stage's (q, v)
-        # The tableau T(h) = T0 + h T1 + h^2 T2: stages 2, 3, 4, then the update.
-        self._T0, self._T1, self._T2 = (np.zeros((4, 2, 6)) for _ in range(3))
-        for k in range(4):
-            self._T0[k] = [[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0]]
-        self._T1[0, 0, 1] = self._T1[1, 0, 1] = 0.5  # q + h/2 v
-        self._T1[2, 0, 1] = self._T1[3, 0, 1] = 1.0  # q + h v
-        self._T1[0, 1, 2], self._T1[1, 1, 3], self._T1[2, 1, 4] = 0.5, 0.5, 1.0
-        self._T1[3, 1, 2:6] = [1 / 6, 2 / 6, 2 / 6, 1 / 6]
-        self._T2[1, 0, 2], self._T2[2, 0, 3] = 0.25, 0.5
-        self._T2[3, 0, 2:5] = 1 / 6
-        self._T = np.zeros((4, 2, 6))
-        self._stages = (self._T[0], self._T[1], self._T[2], self._T[3])
+        n = self.n
+        # Two buffers Y (swapped each sub-step) with the rows q, v, a1, a2, a3, a4, tau,
+        # each with its flat view and the flat view of its rows q, v.
+        self._buffers = tuple((Y, Y.reshape(-1), Y[:2].reshape(-1))
+                              for Y in (np.zeros((7, n)), np.zeros((7, n))))
+        self._point = np.zeros(3 * n)  # a stage's q_s | v_s | tau - F v_s
+        q, v, a1, a2, a3, a4, tau = np.eye(7)  # weights of one row of Y
+        zero = np.zeros(7)
+        eye, minus_f = np.eye(n), -np.diag(self.friction)
+
+        def over_y(*weights: np.ndarray) -> np.ndarray:
+            """The map from flat Y to stacked vectors, one a weight over the rows of Y."""
+            return np.vstack([np.kron(w, eye) for w in weights])
+
+        def stage(q_w: np.ndarray, v_w: np.ndarray, tau_w: np.ndarray) -> np.ndarray:
+            """(3n x 7n): flat Y -> (q_s, v_s, tau - F v_s) for the weights of q_s, v_s, tau."""
+            return np.vstack([over_y(q_w, v_w), np.kron(tau_w, eye) + np.kron(v_w, minus_f)])
+
+        # The stage points 1: (q, v); 2: (q + h/2 v, v + h/2 a1);
+        # 3: (q + h/2 v + h^2/4 a1, v + h/2 a2); 4: (q + h v + h^2/2 a2, v + h a3).
+        # W0, W1, W2: per stage, the h^0, h^1, h^2 weights of (q_s, v_s, tau).
+        W0 = [(q, v, tau)] * 4
+        W1 = [(zero, zero, zero), (v / 2, a1 / 2, zero), (v / 2, a2 / 2, zero), (v, a3, zero)]
+        W2 = [(zero, zero, zero), (zero, zero, zero), (a1 / 4, zero, zero), (a2 / 2, zero, zero)]
+        S0, S1, S2 = (np.array([stage(*w) for w in W]) for W in (W0, W1, W2))
+        # The update: (q + h v + h^2/6 (a1 + a2 + a3), v + h/6 (a1 + 2 a2 + 2 a3 + a4)).
+        U0, U1, U2 = over_y(q, v), over_y(v, (a1 + 2 * a2 + 2 * a3 + a4) / 6), over_y(
+            (a1 + a2 + a3) / 6, zero)
+        # All five maps live in one flat buffer; a new h rewrites only the entries that
+        # depend on it: T = T0 + h T1 + h^2 T2 there.
+        T0, T1, T2 = (np.concatenate([S.ravel(), U.ravel()]) for S, U in
+                      ((S0, U0), (S1, U1), (S2, U2)))
+        self._table = T0.copy()
+        self._h_index = np.flatnonzero((T1 != 0.0) | (T2 != 0.0))
+        self._h_terms = tuple(T[self._h_index] for T in (T0, T1, T2))
+        S = self._table[:S0.size].reshape(S0.shape)
+        self._stages = (S[0], S[1], S[2], S[3], self._table[S0.size:].reshape(U0.shape))
         self._tableau_h = math.nan
 
     def saturate(self, tau: object) -> np.ndarray:
-        """Return ``tau`` checked finite and clamped to the effort limits [N, N.m]."""
-        if not (type(tau) is np.ndarray and tau.dtype is _F8 and tau.shape == self._shape
-                and math.isfinite(tau.dot(self._zero))):  # NaN * 0, inf * 0: NaN
-            tau = finite_array('tau', tau, self.n)
+        """Return ``tau`` checked finite and clamped to the effort limits [N, N.m] (a copy)."""
+        clamped = self._clamped(tau)
+        return clamped.copy() if clamped is tau else clamped
+
+    def _clamped(self, tau: object) -> np.ndarray:
+        """:meth:`saturate`, but ``tau`` itself when it is a float vector within the limits.
+
+        The float comparisons are false for NaN, so a non-finite value takes the checked
+        path, which raises ConfigError.
+        """
+        if type(tau) is np.ndarray and tau.dtype is _F8 and tau.shape == self._shape:
+            values = tau.tolist()
+            if (all(map(operator.le, self._effort_low_list, values))
+                    and all(map(operator.le, values, self._effort_high_list))):
+                return tau
+        tau = finite_array('tau', tau, self.n)
         return np.minimum(np.maximum(tau, self._effort_low), self.effort_limit)
 
     def step(self, state: PlantState, tau: object, dt: float) -> PlantState:
         """Advance ``state`` by ``dt`` [s] under the held effort ``tau``.
 
         Classical RK4 on each sub-step of length h. For q_ddot = a(q, q_dot) every stage
-        point and the update are linear in (q, q_dot, a1, a2, a3, a4), the rows of one
-        buffer Y, so each stage's (q, q_dot) is one small product with Y:
+        point and the update are linear in (q, q_dot, a1, a2, a3, a4, tau), the rows of a
+        buffer Y, and so is the stage's torque tau - F q_dot_s; each stage is then one
+        matrix-vector product with Y and one ABA:
 
             stage 2: (q + h/2 q_dot,            q_dot + h/2 a1)
             stage 3: (q + h/2 q_dot + h^2/4 a1, q_dot + h/2 a2)
@@ -128,40 +166,44 @@ class Plant:
         """
         if not (math.isfinite(dt) and dt > 0.0):
             raise ConfigError(f'dt = {dt} must be finite and > 0')
-        tau = self.saturate(tau)
+        tau = self._clamped(tau)
         steps = max(1, math.ceil(dt / self.config.max_step - 1e-9))
-        *stages, update = self._tableau(dt / steps)
-        Y, point = self._Y, self._point
-        q_s, v_s = point  # views: a stage's (q, v)
-        c2, c3, c4 = stages
-        aba, model, data, friction = pin.aba, self.model, self.data, self.friction
+        c1, c2, c3, c4, update = self._tableau(dt / steps)
+        point, n = self._point, self.n
+        q_s, v_s, u_s = point[:n], point[n:2 * n], point[2 * n:]
+        aba, model, data, dot = pin.aba, self.model, self.data, np.dot
         hard_stops = self.config.hard_stops
-        q, v = state.q, state.v
+        current, following = self._buffers
+        current[0][0], current[0][1], current[0][6] = state.q, state.v, tau
+        following[0][6] = tau
         for _ in range(steps):
-            Y[0], Y[1] = q, v
-            Y[2] = aba(model, data, q, v, tau - friction * v)
-            np.dot(c2, Y, out=point)
-            Y[3] = aba(model, data, q_s, v_s, tau - friction * v_s)
-            np.dot(c3, Y, out=point)
-            Y[4] = aba(model, data, q_s, v_s, tau - friction * v_s)
-            np.dot(c4, Y, out=point)
-            Y[5] = aba(model, data, q_s, v_s, tau - friction * v_s)
-            q, v = np.dot(update, Y)  # a new array: its rows are the new state
-            if hard_stops and not self._within(q):
-                q, v = self._hard_stop(q, v)
+            Y, flat, _ = current
+            Y_next, _, head_next = following
+            dot(c1, flat, out=point)
+            Y[2] = aba(model, data, q_s, v_s, u_s)
+            dot(c2, flat, out=point)
+            Y[3] = aba(model, data, q_s, v_s, u_s)
+            dot(c3, flat, out=point)
+            Y[4] = aba(model, data, q_s, v_s, u_s)
+            dot(c4, flat, out=point)
+            Y[5] = aba(model, data, q_s, v_s, u_s)
+            dot(update, flat, out=head_next)  # the new q, v
+            if hard_stops and not self._within(Y_next[0]):
+                Y_next[0], Y_next[1] = self._hard_stop(Y_next[0], Y_next[1])
+            current, following = following, current
+        q, v = current[0][:2].copy()
         return PlantState(q, v)
 
-    def _tableau(self, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The stage 2, 3, 4 and update coefficients of :meth:`step` for sub-step ``h`` [s].
+    def _tableau(self, h: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The stage 1-4 (3n x 7n) and update (2n x 7n) maps of :meth:`step` for ``h``.
 
-        Each is a 2 x 6 matrix over the rows (q, v, a1..a4), a polynomial in h; the last
-        h is kept (lockstep and the offline loop use one h; real time a new one a tick).
+        Polynomials in the sub-step h [s]; the last h is kept (lockstep and the offline
+        loop use one h; real time a new one a tick).
         """
         if h != self._tableau_h:
-            T = self._T
-            np.multiply(self._T1, h, out=T)
-            T += self._T0
-            T += (h * h) * self._T2
+            t0, t1, t2 = self._h_terms
+            self._table[self._h_index] = t0 + h * t1 + (h * h) * t2
             self._tableau_h = h
         return self._stages
 

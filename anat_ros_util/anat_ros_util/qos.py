@@ -28,8 +28,11 @@ STATE_QOS = reliable_qos(10)
 REFERENCE_QOS = reliable_qos(1000, latched=True)
 #: Per-tick records for recorders and the experiment (tracking_error, tool_position,
 #: the mock plant's true state): a deep queue (10 s at 1 kHz, 5 s of a lockstep run at
-#: twice real time), so that a recorder that falls behind for a while loses nothing.
-RECORD_QOS = reliable_qos(10000)
+#: twice real time), so that a recorder that falls behind for a while loses nothing, and
+#: kept for late joiners (TRANSIENT_LOCAL): discovery matches each side on its own, so
+#: a writer may see a recorder only after its first samples went out; the recorder
+#: still gets them.
+RECORD_QOS = reliable_qos(10000, latched=True)
 #: Latched data (workspace_path): late joiners such as RViz still get the last message.
 LATCHED_QOS = reliable_qos(1, latched=True)
 #: /diagnostics, as diagnostic_aggregator expects.
