@@ -87,6 +87,33 @@ def test_range_is_checked_from_the_spec():
         CONTROLLER_SPEC.config({'kp': [80.0, 35.0, -1.0, 25.0, 20.0]})
 
 
+@pytest.mark.parametrize('values, message', [
+    ({'command_timeout': 0.0}, r'command_timeout = 0.0 must be within'),
+    ({'rate': 10.0, 'command_timeout': 0.1}, r'command_timeout = 0.1 s must be at least two '
+     r'periods \(2 / rate = 0.2 s\)'),
+    ({'on_command_loss': 'coast'}, r"on_command_loss = 'coast' must be one of \['hold', "
+     r"'brake', 'zero'\]"),
+    ({'stamp_tolerance': 0.0}, r'stamp_tolerance = 0.0 must be within'),
+    ({'hold_bandwidth': 0.0}, r'hold_bandwidth = 0.0 must be within'),
+])
+def test_plant_watchdog_settings_are_checked_against_each_other(values, message):
+    """A timeout of 0, one shorter than two periods, an unknown reaction: refused."""
+    with pytest.raises(ConfigError, match=message):
+        MOCK_PLANT_SPEC.config(values)
+
+
+@pytest.mark.parametrize('values, message', [
+    ({'state_timeout': 0.0}, r'state_timeout = 0.0 must be within'),
+    ({'rate': 10.0, 'state_timeout': 0.05}, r'state_timeout = 0.05 s must be at least two '
+     r'periods \(2 / rate = 0.2 s\)'),
+    ({'stamp_tolerance': 0.0}, r'stamp_tolerance = 0.0 must be within'),
+])
+def test_controller_watchdog_settings_are_checked_against_each_other(values, message):
+    """A state timeout of 0 or shorter than two periods, no stamp tolerance: refused."""
+    with pytest.raises(ConfigError, match=message):
+        CONTROLLER_SPEC.config(values)
+
+
 def test_unknown_names_are_ignored_and_known_ones_override():
     """resolve() keeps the node's own names only (use_sim_time is rclpy's)."""
     values = IK_SPEC.resolve({'kp': 10.0, 'use_sim_time': True, 'rate': 5.0})

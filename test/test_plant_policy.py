@@ -26,57 +26,88 @@ def test_brake_starts_on_and_reports_each_change_once():
     assert brake.engagements == 1
 
 
+TOLERANCE = 500 * MS
+
+
 def test_watchdog_first_tick_only_starts_the_clock():
     """The first tick integrates nothing: there is no interval yet."""
-    tick = CommandWatchdog(100 * MS).tick(0)
+    tick = CommandWatchdog(100 * MS, TOLERANCE).tick(0)
     assert not tick.step and tick.event is None
 
 
-def test_watchdog_stays_braked_without_commands():
-    """With no command at all, every tick brakes."""
-    watchdog = CommandWatchdog(100 * MS)
+def test_watchdog_stays_engaged_without_commands():
+    """With no command at all, every tick is the command-loss reaction, over its time."""
+    watchdog = CommandWatchdog(100 * MS, TOLERANCE)
     watchdog.tick(0)
     for k in range(1, 5):
-        assert not watchdog.tick(k * MS).step
+        tick = watchdog.tick(k * MS)
+        assert not tick.step and tick.dt_ns == MS
     assert watchdog.brake.on
 
 
 def test_watchdog_applies_a_fresh_command_over_the_elapsed_time():
-    """A fresh command is applied over the time since the last tick; the brake comes off."""
-    watchdog = CommandWatchdog(100 * MS)
+    """A fresh command is applied over the time since the last tick; the reaction ends."""
+    watchdog = CommandWatchdog(100 * MS, TOLERANCE)
     watchdog.tick(0)
-    watchdog.on_command(1 * MS, TAU)
+    assert watchdog.on_command(1 * MS, 1 * MS, TAU) is None
     tick = watchdog.tick(2 * MS)
     assert tick.step and tick.dt_ns == 2 * MS and tick.event is BrakeEvent.OFF
     np.testing.assert_array_equal(tick.tau, TAU)
     assert watchdog.tick(3 * MS).event is None  # released once
 
 
-def test_watchdog_brakes_once_the_command_is_older_than_the_timeout():
-    """A command stamped more than the timeout ago no longer counts: brake on."""
-    watchdog = CommandWatchdog(10 * MS)
+def test_watchdog_engages_once_the_command_arrived_longer_ago_than_the_timeout():
+    """A command that arrived more than the timeout ago no longer counts."""
+    watchdog = CommandWatchdog(10 * MS, TOLERANCE)
     watchdog.tick(0)
-    watchdog.on_command(0, TAU)
+    watchdog.on_command(0, 0, TAU)
     assert watchdog.tick(10 * MS).step
     tick = watchdog.tick(11 * MS)
     assert not tick.step and tick.event is BrakeEvent.ON
 
 
-def test_watchdog_does_not_blame_the_command_for_its_own_stall():
-    """After a stall of the tick itself, the newest command still applies (it was queued)."""
-    watchdog = CommandWatchdog(10 * MS)
+def test_watchdog_judges_by_arrival_not_by_the_stamp():
+    """A stamp in the future does not keep a command fresh: the arrival counts."""
+    watchdog = CommandWatchdog(10 * MS, TOLERANCE)
     watchdog.tick(0)
-    watchdog.on_command(0, TAU)
-    tick = watchdog.tick(50 * MS)  # the tick came 50 ms late
-    assert tick.step and tick.dt_ns == 50 * MS
+    watchdog.on_command(400 * MS, 0, TAU)  # stamped 0.4 s ahead, within the tolerance
+    assert watchdog.tick(5 * MS).step
+    assert not watchdog.tick(11 * MS).step  # 11 ms after its arrival: stale
+
+
+@pytest.mark.parametrize('offset_ms', [100_000, -100_000, 501, -501])
+def test_watchdog_refuses_a_stamp_beyond_the_tolerance(offset_ms):
+    """A stamp further than the tolerance from the arrival is refused, with the offset."""
+    watchdog = CommandWatchdog(10 * MS, TOLERANCE)
+    watchdog.tick(0)
+    reason = watchdog.on_command(1000 * MS + offset_ms * MS, 1000 * MS, TAU)
+    assert reason is not None and f'{offset_ms * 1e-3:+.3f} s' in reason
+    assert watchdog.command is None and not watchdog.tick(1001 * MS).step
+
+
+def test_watchdog_does_not_apply_the_last_command_over_its_own_stall():
+    """After a 2 s stall of the tick, the old command is not applied over the stall.
+
+    (Before: a plant that stalled right after its controller died applied the dead
+    controller's torque for the whole stall.) A command read after the stall counts.
+    """
+    watchdog = CommandWatchdog(10 * MS, TOLERANCE)
+    watchdog.tick(0)
+    watchdog.on_command(0, 0, TAU)
+    assert watchdog.tick(1 * MS).step
+    tick = watchdog.tick(2001 * MS)
+    assert not tick.step and tick.event is BrakeEvent.ON
+    assert tick.dt_ns == watchdog.max_gap_ns  # the reaction acts over the (bounded) stall
+    watchdog.on_command(1999 * MS, 2001 * MS, TAU)  # queued during the stall, read now
+    assert watchdog.tick(2002 * MS).step
 
 
 def test_watchdog_bounds_one_integration():
     """A very long stall integrates at most max_gap."""
-    watchdog = CommandWatchdog(10 * MS, max_gap_ns=200 * MS)
+    watchdog = CommandWatchdog(10 * MS, TOLERANCE, max_gap_ns=200 * MS)
     watchdog.tick(0)
-    watchdog.on_command(0, TAU)
-    assert watchdog.tick(5000 * MS).dt_ns == 200 * MS
+    watchdog.on_command(0, 4999 * MS - 1, TAU)  # arrived just before the tick
+    assert watchdog.tick(4999 * MS).dt_ns == 200 * MS
 
 
 def test_lockstep_steps_only_on_the_command_for_the_current_step():

@@ -157,9 +157,19 @@ def test_realtime_trigger_state_answers_each_state_on_arrival():
     tick = p.on_state(4 * MS, np.full(2, 0.3), np.zeros(2), now_ns=5 * MS)
     assert tick.kind is TickKind.TRACK and (tick.t_ns, tick.stamp_ns) == (5 * MS, 4 * MS)
     np.testing.assert_allclose(tick.reference.q, 0.5)  # the reference at the receiver's time
-    # A state that arrives already older than state_timeout is not answered.
-    assert p.on_state(0, np.zeros(2), np.zeros(2), now_ns=6 * MS).kind is TickKind.NO_STATE
-    assert p.stale(6 * MS) and not p.stale(5 * MS)
+    assert p.stale(10 * MS + 1) and not p.stale(10 * MS)  # 5 ms after its arrival
+
+
+def test_state_freshness_is_its_arrival_not_its_stamp():
+    """A state stamped 100 s ahead is not fresh for 100 s: it ages from its arrival."""
+    p = ControllerTickPolicy(2, 'realtime', 5 * MS, 10 * MS, trigger='timer')
+    p.add_reference(ref(0, 0.0))
+    p.on_state(100_000 * MS, np.zeros(2), np.zeros(2), now_ns=1 * MS)
+    assert p.on_timer(6 * MS).kind is TickKind.TRACK  # fresh: arrived 5 ms ago
+    assert p.on_timer(6 * MS + 1).kind is TickKind.NO_STATE
+    p = policy('lockstep')  # lockstep: the stamp is the simulation's time
+    state(p, 500 * MS)
+    assert p.arrival_ns == 500 * MS
 
 
 def test_realtime_trigger_timer_leaves_the_tick_to_the_timer():

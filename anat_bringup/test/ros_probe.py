@@ -3,6 +3,8 @@
     python ros_probe.py record SECONDS OUT.json   # first messages of every ANAT topic
     python ros_probe.py set NODE NAME JSON_VALUE  # a live parameter set; prints result
     python ros_probe.py graph SECONDS OUT.json    # topics and who publishes them
+    python ros_probe.py follow OUT.jsonl          # the plant's true state and the
+                                                  # diagnostics, a line each, until stopped
 
 Every topic is subscribed with rclpy's default profile (reliable, volatile, depth 10),
 as ``ros2 topic echo`` does, except workspace_path, which is latched: there the probe
@@ -134,6 +136,35 @@ def graph(seconds: float, out: str) -> None:
     node.destroy_node()
 
 
+def follow(out: str) -> None:
+    """Write each true state (positions) and diagnostics status as a JSON line, flushed.
+
+    Every line carries ``t``, the arrival on CLOCK_MONOTONIC, which every process of
+    the machine shares, so a test can line the samples up with what it did and when.
+    """
+    node = Node('anat_test_follower')
+    with open(out, 'w', encoding='utf-8') as f:
+        def on_state(msg: JointState) -> None:
+            f.write(json.dumps({'t': time.monotonic(), 'q': list(msg.position)}) + '\n')
+            f.flush()
+
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                f.write(json.dumps({'t': time.monotonic(), 'name': status.name,
+                                    'level': int.from_bytes(status.level, 'little')
+                                    if isinstance(status.level, bytes) else int(status.level),
+                                    'message': status.message}) + '\n')
+            f.flush()
+
+        node.create_subscription(JointState, 'anat_mock_plant/true_joint_states', on_state,
+                                 100)
+        node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
+        try:
+            rclpy.spin(node)
+        except KeyboardInterrupt:
+            pass
+
+
 def main() -> None:
     """Dispatch on the first argument."""
     rclpy.init(args=[])
@@ -145,6 +176,8 @@ def main() -> None:
             set_parameter(sys.argv[2], sys.argv[3], sys.argv[4])
         elif command == 'graph':
             graph(float(sys.argv[2]), sys.argv[3])
+        elif command == 'follow':
+            follow(sys.argv[2])
         else:
             raise SystemExit(f'unknown command {command!r}')
     finally:

@@ -485,8 +485,12 @@ def test_lockstep_plant_waits_for_commands_and_reports_the_timeout(tmp_path):
     assert 'no effort_command for t = 0.000 s' in log.read_text()
 
 
-def test_realtime_plant_is_braked_without_commands(tmp_path):
-    """With no command at all, the real-time plant holds its state: joint 1 does not fall."""
+def test_realtime_plant_holds_against_gravity_without_commands(tmp_path):
+    """With no command at all, the drive's hold carries joint 1: it does not fall.
+
+    The applied effort is the gravity torque (about 63 N on joint 1, none on the modules,
+    whose axes are vertical); the PD has nothing to correct.
+    """
     domain = new_domain_id()
     args = node_args('anat_hw_bridge.mock_plant_node', '-p', 'rate:=200.0')
     with started(args, domain, tmp_path / 'plant.log'):
@@ -495,5 +499,7 @@ def test_realtime_plant_is_braked_without_commands(tmp_path):
     states = json.loads((tmp_path / 'seen.json').read_text())['messages']['joint_states']
     assert len(states) > 50
     mid = 0.5 * (AnatParameters().stroke[0] + AnatParameters().stroke[1])
-    assert all(s['position'][0] == pytest.approx(mid) for s in states)
-    assert all(s['effort'] == [0.0] * 7 for s in states)
+    assert all(s['position'][0] == pytest.approx(mid, abs=1e-6) for s in states)
+    weight = 6.4 * 9.81  # [N] everything joint 1 lifts (anat_description.parameters)
+    assert all(s['effort'][0] == pytest.approx(weight, rel=1e-3) for s in states[1:])
+    assert all(abs(e) < 1e-6 for s in states[1:] for e in s['effort'][1:])

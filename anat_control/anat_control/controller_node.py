@@ -1,5 +1,10 @@
 """ROS 2 node: the hierarchical torque controller, eqs. (18)-(19), n down to 1.
 
+Freshness: joint_states counts from its arrival on this node's clock, never from its
+stamp; a stamp further than ``stamp_tolerance`` from the clock is refused and counted.
+A lost state (none within ``state_timeout``) stops the commands and shows as an ERROR in
+/diagnostics.
+
 realtime: with ``trigger`` 'state' (the default) each joint_states is answered on
 arrival, with the joint reference at the node's own current time, so the plant or the
 hardware sets the pace and a command follows each measurement within one transport; a
@@ -30,13 +35,13 @@ from anat_control.controller_params import CONTROLLER_SPEC, ControllerConfig
 from anat_control.laws import TorqueOutput, make_law
 from anat_control.tick_policy import ControllerTickPolicy, Tick, TickKind
 from anat_description.errors import InvalidInput
-from anat_ros_util.diagnostics import OK, WARN, DiagnosticsPublisher
+from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import RECORD_QOS, REFERENCE_QOS, STATE_QOS
-from anat_ros_util.stamps import NS_PER_S, set_stamp, steady_ns
+from anat_ros_util.stamps import NS_PER_S, set_stamp, stamp_refusal, steady_ns
 
 
 def _zeros(n: int) -> list[float]:
@@ -64,7 +69,9 @@ class ControllerNode(Node):
         self.output.compute(neutral, neutral * 0.0, neutral, neutral * 0.0, neutral * 0.0)
         self.fk_data = self.anat.model.createData()
         self.names = list(self.anat.joint_names)
-        self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0, 'refused': 0}
+        self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0, 'refused': 0,
+                       'refused_stamps': 0}
+        self.stamp_tolerance_ns = int(self.config.stamp_tolerance * 1e9)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
 
@@ -101,8 +108,16 @@ class ControllerNode(Node):
             self.counts['refused'] += 1
             self.get_logger().error(f'joint_states refused: {exc}', throttle_duration_sec=5.0)
             return
-        now_ns = self.get_clock().now().nanoseconds if self.policy.on_arrival else None
-        tick = self.policy.on_state(Time.from_msg(msg.header.stamp).nanoseconds, q, v, now_ns)
+        # Freshness by arrival on this node's clock; a stamp far from it is not trusted.
+        now_ns = self.get_clock().now().nanoseconds
+        stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
+        refusal = stamp_refusal(stamp_ns, now_ns, self.stamp_tolerance_ns)
+        if refusal is not None:
+            self.counts['refused_stamps'] += 1
+            self.get_logger().error(f'joint_states refused: {refusal}',
+                                    throttle_duration_sec=5.0)
+            return
+        tick = self.policy.on_state(stamp_ns, q, v, now_ns)
         if tick is not None:
             self._count_or_command(tick)
 
@@ -198,14 +213,19 @@ class ControllerNode(Node):
     def _diagnose(self) -> None:
         report = self.monitor.report()
         state = self.policy.state
+        now_ns = self.get_clock().now().nanoseconds
         if state is None:
             level, message = WARN, 'waiting for joint_states'
+        elif self.config.mode == 'realtime' and self.policy.stale(now_ns):
+            level, message = ERROR, (
+                f'joint_states lost: none for {(now_ns - self.policy.arrival_ns) * 1e-6:.0f} '
+                'ms; not commanding (the drive reacts on its own)')
         elif self.policy.holding:
             level, message = WARN, 'holding: no fresh joint_reference'
         else:
             level, message = OK, f'{self.config.controller} control'
-        now_ns = self.get_clock().now().nanoseconds
-        state_age = 'none' if state is None else f'{(now_ns - state[0]) * 1e-6:.1f}'
+        state_age = ('none' if state is None
+                     else f'{(now_ns - self.policy.arrival_ns) * 1e-6:.1f}')
         newest = self.policy.buffer.newest_ns
         lead = 'none' if newest is None else f'{(newest - now_ns) * 1e-6:.1f}'
         self.diagnostics.publish(report, level, message, {

@@ -33,6 +33,7 @@ class ControllerConfig:
     reference_timeout: float  # [s]
     state_timeout: float  # [s]
     frame_id: str
+    stamp_tolerance: float = 0.5  # [s] largest |joint_states stamp - arrival| accepted
 
     def __post_init__(self) -> None:
         """Check the fields; raise ConfigError naming field, value and rule."""
@@ -45,7 +46,12 @@ class ControllerConfig:
         if self.trigger not in TRIGGERS:
             raise ConfigError(f'trigger = {self.trigger!r} must be one of {list(TRIGGERS)}')
         require_positive('reference_timeout', self.reference_timeout, allow_zero=True)
-        require_positive('state_timeout', self.state_timeout, allow_zero=True)
+        require_positive('state_timeout', self.state_timeout)
+        if self.mode == 'realtime' and self.state_timeout < 2.0 / self.rate:
+            raise ConfigError(
+                f'state_timeout = {self.state_timeout:g} s must be at least two periods '
+                f'(2 / rate = {2.0 / self.rate:g} s): every state would count as lost')
+        require_positive('stamp_tolerance', self.stamp_tolerance)
 
     def for_joints(self, n: int) -> ControllerConfig:
         """Return the config with gains checked against ``n`` active joints."""
@@ -59,7 +65,8 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
     return ControllerConfig(str(values['controller']), gains, float(values['rate']),
                             str(values['mode']), str(values['trigger']),
                             float(values['reference_timeout']),
-                            float(values['state_timeout']), str(values['frame_id']))
+                            float(values['state_timeout']), str(values['frame_id']),
+                            float(values['stamp_tolerance']))
 
 
 _G = HierarchicalConfig()
@@ -81,8 +88,11 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
                   "'timer' (a timer at rate, newest joint_states)", read_only=True),
         ParamSpec('reference_timeout', 0.05, 'age beyond the newest reference point after '
                   'which the controller holds [s]', 0.0, 10.0),
-        ParamSpec('state_timeout', 0.05, 'age of joint_states after which no command is '
-                  'sent [s] (realtime)', 0.0, 10.0),
+        ParamSpec('state_timeout', 0.05, 'realtime: no command once the newest joint_states '
+                  "arrived longer ago [s], on this node's clock; at least two periods",
+                  1e-4, 10.0),
+        ParamSpec('stamp_tolerance', 0.5, 'refuse a joint_states whose stamp is further than '
+                  'this from its arrival [s]', 1e-4, 3600.0, read_only=True),
         ParamSpec('frame_id', 'base_link', 'frame of tool_position', read_only=True),
     ),
     build=controller_config,

@@ -7,8 +7,9 @@ decision is taken in one place, :meth:`ControllerTickPolicy.decide`:
 
 - realtime, trigger 'state': each state is answered on arrival, at the receiver's
   time; trigger 'timer': a timer decides at its time with the newest state;
-- no state yet, or (realtime) a state older than ``state_timeout``: no command
-  (:attr:`TickKind.NO_STATE`); the plant side's watchdog takes over;
+- no state yet, or (realtime) none that arrived within ``state_timeout`` on the
+  receiver's clock (never judged by its stamp): no command (:attr:`TickKind.NO_STATE`);
+  the drive's command-loss reaction takes over;
 - a reference that covers the tick time (interpolated, or the newest point for up to
   ``reference_timeout`` beyond it): track it (:attr:`TickKind.TRACK`);
 - none: the safe hold (:attr:`TickKind.HOLD`), at rest on the newest reference position,
@@ -69,6 +70,7 @@ class ControllerTickPolicy:
         self.state_timeout_ns = int(state_timeout_ns)
         self.buffer = ReferenceBuffer(int(reference_timeout_ns))
         self.state: tuple[int, np.ndarray, np.ndarray] | None = None  # (stamp, q, v)
+        self.arrival_ns = 0  # [ns] when the newest state arrived (lockstep: its stamp)
         self.pending_ns: int | None = None
         self.holding = False
         self.hold_q = np.zeros(n)  # [m, rad] where the current hold rests; set on entry
@@ -83,11 +85,13 @@ class ControllerTickPolicy:
                  now_ns: int | None = None) -> Tick | None:
         """Store a measured state and return the tick that answers it, if any.
 
-        Lockstep: the tick at its stamp, once the reference covers it. Realtime with
-        trigger 'state': the tick at ``now_ns`` [ns], the receiver's time (NO_STATE for
-        a stamp already older than ``state_timeout``). Trigger 'timer': None.
+        ``now_ns`` [ns] is its arrival on the receiver's clock (realtime; lockstep uses
+        the stamp, the simulation's time). Lockstep: the tick at its stamp, once the
+        reference covers it. Realtime with trigger 'state': the tick at ``now_ns``.
+        Trigger 'timer': None.
         """
         self.state = (int(stamp_ns), q, v)
+        self.arrival_ns = int(stamp_ns) if (self.lockstep or now_ns is None) else int(now_ns)
         if self.lockstep:
             self.pending_ns = int(stamp_ns)
             return self.poll()
@@ -96,8 +100,8 @@ class ControllerTickPolicy:
         return None
 
     def stale(self, now_ns: int) -> bool:
-        """Whether at ``now_ns`` there is no state, or it is older than ``state_timeout``."""
-        return self.state is None or now_ns - self.state[0] > self.state_timeout_ns
+        """Whether at ``now_ns`` there is no state, or none arrived within ``state_timeout``."""
+        return self.state is None or now_ns - self.arrival_ns > self.state_timeout_ns
 
     def add_reference(self, point: ReferencePoint) -> None:
         """Store a reference point (raises InvalidInput for a non-finite one)."""

@@ -24,7 +24,9 @@
     trigger: "state"
     # age beyond the newest reference point after which the controller holds [s]
     reference_timeout: 0.05
-    # age of joint_states after which no command is sent [s] (realtime)
+    # realtime: no command once the newest joint_states arrived longer ago [s], on this node's clock; at least two periods
     state_timeout: 0.05
+    # refuse a joint_states whose stamp is further than this from its arrival [s] (read-only)
+    stamp_tolerance: 0.5
     # frame of tool_position (read-only)
     frame_id: "base_link"

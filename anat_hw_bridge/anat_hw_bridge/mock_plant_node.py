@@ -7,9 +7,13 @@ waits it republishes step k (for late joiners) and reports a wait longer than
 ``lockstep_timeout``; it never advances without a command, so a run is the same on a
 loaded and an idle machine.
 
-Watchdog: with no command yet, or none fresher than ``command_timeout`` (realtime), the
-joints are braked: the state is held and the applied effort is zero. The decisions are
-the pure policies of :mod:`anat_hw_bridge.plant_policy`.
+Watchdog (realtime): a command is fresh for ``command_timeout`` from its arrival on this
+node's clock, never from its stamp, which must lie within ``stamp_tolerance`` of the
+arrival (else it is refused and counted). With no command yet, or none fresh, the
+drive's ``on_command_loss`` reaction acts (:mod:`anat_hw_bridge.command_loss`): ``hold``
+(the default) a PD at the last measured position plus the model's gravity torque,
+``brake`` the state frozen, ``zero`` no torque. The decisions are the pure policies of
+:mod:`anat_hw_bridge.plant_policy`. Lockstep has no time without commands: it waits.
 
 Each step is measured once (encoder quantization, seeded noise), and every publication
 of that step carries the same measurement, so a lockstep run with noise repeats exactly.
@@ -29,6 +33,7 @@ from sensor_msgs.msg import JointState
 
 from anat_description.errors import InvalidInput
 from anat_description.validation import finite_array
+from anat_hw_bridge.command_loss import DriveHold
 from anat_hw_bridge.mock_plant_params import MOCK_PLANT_SPEC
 from anat_hw_bridge.plant import Plant, PlantState
 from anat_hw_bridge.plant_policy import (
@@ -64,10 +69,15 @@ class MockPlantNode(Node):
         self.locked_values = [float(v) for v in self.anat.locked.values()]
         self.tau = np.zeros(n)  # the effort applied over the last step [N, N.m]
         self.measured: tuple[np.ndarray, np.ndarray] | None = None  # of the current step
-        self.counts = {'steps': 0, 'commands': 0, 'refused': 0, 'timeouts': 0}
+        self.counts = {'steps': 0, 'commands': 0, 'refused': 0, 'refused_stamps': 0,
+                       'timeouts': 0}
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
-        self.watchdog = CommandWatchdog(int(self.config.command_timeout * 1e9))
+        self.watchdog = CommandWatchdog(int(self.config.command_timeout * 1e9),
+                                        int(self.config.stamp_tolerance * 1e9))
+        # The drive's reaction while no fresh command arrives; it holds from the start.
+        self.hold = DriveHold(self.anat.model, self.config.hold)
+        self.hold.engage(self.state.q)
         self.answers = AnswerMonitor(self.config.period_ns)  # realtime: answered in time?
         self.stepper = LockstepStepper(self.config.period_ns,
                                        int(self.config.lockstep_timeout * 1e9))
@@ -112,12 +122,21 @@ class MockPlantNode(Node):
                                     throttle_duration_sec=5.0)
             return
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
+        if self.config.mode == 'realtime':
+            arrival_wall_ns = steady_ns()
+            refusal = self.watchdog.on_command(stamp_ns, self.get_clock().now().nanoseconds,
+                                               tau)
+            if refusal is not None:
+                self.counts['refused_stamps'] += 1
+                self.get_logger().error(f'effort_command refused: {refusal}',
+                                        throttle_duration_sec=5.0)
+                return
+            self.counts['commands'] += 1
+            self.command_wall_ns = arrival_wall_ns
+            self.answers.answered(stamp_ns, arrival_wall_ns)
+            return
         self.counts['commands'] += 1
         self.command_wall_ns = steady_ns()
-        if self.config.mode == 'realtime':
-            self.answers.answered(stamp_ns, self.command_wall_ns)
-            self.watchdog.on_command(stamp_ns, tau)
-            return
         step, event = self.stepper.on_command(stamp_ns, self.command_wall_ns)
         if step:
             self._log_brake(event)
@@ -133,8 +152,8 @@ class MockPlantNode(Node):
             self.tau = self.plant.saturate(tick.tau)
             self.state = self.plant.step(self.state, self.tau, tick.dt_ns * 1e-9)
             self.counts['steps'] += 1
-        elif self.watchdog.brake.on:
-            self._hold()
+        elif tick.dt_ns > 0:
+            self._command_loss(tick.dt_ns)
         self.measured = None  # the state moved (or time passed): measure anew
         sent_ns = steady_ns()  # latency counts from before the state goes out
         self._publish_state(now_ns)
@@ -164,23 +183,37 @@ class MockPlantNode(Node):
 
     # Common ----------------------------------------------------------------------
     def _log_brake(self, event: BrakeEvent | None) -> None:
+        reaction = self.config.on_command_loss
         if event is BrakeEvent.ON:
-            self.get_logger().warning('no fresh effort_command: brake on')
+            # The hold rests where the encoders last saw the robot.
+            self.hold.engage(self._measurement()[0])
+            self.get_logger().warning(f'no fresh effort_command: on_command_loss '
+                                      f'{reaction!r} engaged')
         elif event is BrakeEvent.OFF:
-            self.get_logger().info('effort_command received: brake off')
+            self.get_logger().info(f'effort_command received: {reaction!r} released')
 
-    def _hold(self) -> None:
-        """The brake: the state is held, no effort is applied."""
-        self.tau = np.zeros(self.anat.nq)
-        self.state = PlantState(self.state.q, np.zeros(self.anat.nq))
+    def _measurement(self) -> tuple[np.ndarray, np.ndarray]:
+        """What the encoders report now (measured once a step)."""
+        if self.measured is None:
+            self.measured = self.plant.measure(self.state, self.rng)
+        return self.measured
+
+    def _command_loss(self, dt_ns: int) -> None:
+        """The drive's reaction over ``dt_ns`` [ns] without a fresh command."""
+        reaction = self.config.on_command_loss
+        if reaction == 'brake':  # an ideal brake: the state is frozen, no effort applied
+            self.tau = np.zeros(self.anat.nq)
+            self.state = PlantState(self.state.q, np.zeros(self.anat.nq))
+            return
+        q, v = self._measurement()
+        self.tau = self.hold.torque(q, v) if reaction == 'hold' else np.zeros(self.anat.nq)
+        self.state = self.plant.step(self.state, self.tau, dt_ns * 1e-9)
 
     def _publish_state(self, t_ns: int) -> None:
         if self.clock_pub is not None:
             set_stamp(self.clock_msg.clock, t_ns)
             self.clock_pub.publish(self.clock_msg)
-        if self.measured is None:
-            self.measured = self.plant.measure(self.state, self.rng)
-        q, v = self.measured
+        q, v = self._measurement()
         zeros = self.locked_zeros
         effort = self.tau.tolist() + zeros
         msg = self.state_msg  # reused, filled in place
@@ -201,13 +234,15 @@ class MockPlantNode(Node):
         if self.stepper.timed_out:
             level, message = WARN, 'lockstep: waiting for effort_command (timeout)'
         elif self.brake.on:
-            level, message = WARN, 'braked: no fresh effort_command'
+            level, message = WARN, (f'no fresh effort_command: on_command_loss '
+                                    f'{self.config.on_command_loss!r} engaged')
         else:
             level, message = OK, f'{self.config.mode} simulation'
         age = ('none' if self.command_wall_ns is None else
                f'{(steady_ns() - self.command_wall_ns) * 1e-6:.1f}')
         self.diagnostics.publish(report, level, message, {
             'mode': self.config.mode,
+            'on_command_loss': self.config.on_command_loss,
             'sim_time_s': f'{self.stepper.t_ns * 1e-9:.3f}',
             'real_time_factor': self._real_time_factor(),
             'command_age_ms': age,

@@ -11,6 +11,7 @@ import numpy as np
 from anat_description.errors import ConfigError
 from anat_description.model import AnatModel
 from anat_description.validation import finite_array, require_positive
+from anat_hw_bridge.command_loss import HoldConfig, check_reaction
 from anat_hw_bridge.plant import PlantConfig
 from anat_ros_util.model_params import MODEL_PARAMS
 from anat_ros_util.params import NodeSpec, ParamSpec
@@ -30,14 +31,24 @@ class MockPlantConfig:
     plant: PlantConfig
     initial_positions: tuple[float, ...] | None  # [m, rad] per active joint; None = mid
     seed: int
+    on_command_loss: str = 'hold'  # the drive's reaction: see anat_hw_bridge.command_loss
+    hold: HoldConfig = HoldConfig()
+    stamp_tolerance: float = 0.5  # [s] largest |command stamp - arrival| accepted
 
     def __post_init__(self) -> None:
-        """Check the fields; raise ConfigError naming field, value and rule."""
+        """Check the fields, and the watchdog's against the period; raise ConfigError."""
         require_positive('rate', self.rate)
         if self.mode not in MODES:
             raise ConfigError(f'mode = {self.mode!r} must be one of {list(MODES)}')
-        require_positive('command_timeout', self.command_timeout, allow_zero=True)
+        require_positive('command_timeout', self.command_timeout)
+        if self.command_timeout < 2.0 / self.rate:
+            raise ConfigError(
+                f'command_timeout = {self.command_timeout:g} s must be at least two periods '
+                f'(2 / rate = {2.0 / self.rate:g} s): a command answers the previous state, '
+                'and a shorter timeout would engage on_command_loss on every tick')
+        require_positive('stamp_tolerance', self.stamp_tolerance)
         require_positive('lockstep_timeout', self.lockstep_timeout)
+        check_reaction(self.on_command_loss)
 
     @property
     def period_ns(self) -> int:
@@ -69,7 +80,11 @@ def mock_plant_config(values: Mapping[str, Any]) -> MockPlantConfig:
     return MockPlantConfig(float(values['rate']), str(values['mode']),
                            float(values['command_timeout']),
                            float(values['lockstep_timeout']), plant,
-                           None if initial == [0.0] else tuple(initial), int(values['seed']))
+                           None if initial == [0.0] else tuple(initial), int(values['seed']),
+                           str(values['on_command_loss']),
+                           HoldConfig(float(values['hold_bandwidth']),
+                                      float(values['hold_damping_ratio'])),
+                           float(values['stamp_tolerance']))
 
 
 MOCK_PLANT_SPEC: NodeSpec[MockPlantConfig] = NodeSpec(
@@ -95,8 +110,20 @@ MOCK_PLANT_SPEC: NodeSpec[MockPlantConfig] = NodeSpec(
         ParamSpec('velocity_noise', 0.0, 'velocity noise std [m/s or rad/s]', 0.0, 10.0,
                   read_only=True),
         ParamSpec('seed', 0, 'seed of the measurement noise', 0, 2**31 - 1, read_only=True),
-        ParamSpec('command_timeout', 0.1, 'realtime: brake when the newest command stamp is '
-                  'older [s]', 0.0, 10.0, read_only=True),
+        ParamSpec('command_timeout', 0.1, 'realtime: engage on_command_loss when the newest '
+                  "command arrived longer ago [s], on this node's clock; at least two "
+                  'periods', 1e-4, 10.0, read_only=True),
+        ParamSpec('stamp_tolerance', 0.5, 'realtime: refuse a command whose stamp is further '
+                  'than this from its arrival [s]', 1e-4, 3600.0, read_only=True),
+        ParamSpec('on_command_loss', 'hold', "realtime: the drive's reaction while no fresh "
+                  "command arrives: 'hold' (PD at the last measured position + gravity), "
+                  "'brake' (ideal brake: the state frozen) or 'zero' (zero torque: joint 1 "
+                  'falls)', read_only=True),
+        ParamSpec('hold_bandwidth', 50.0, "the 'hold' PD's bandwidth w [rad/s]: Kp = m w^2, "
+                  'Kd = 2 zeta m w, m the inertia each joint feels', 1.0, 500.0,
+                  read_only=True),
+        ParamSpec('hold_damping_ratio', 1.0, "the 'hold' PD's damping ratio zeta", 0.1, 10.0,
+                  read_only=True),
         ParamSpec('lockstep_timeout', 2.0, 'lockstep: report a wait for a command longer '
                   'than this [s, wall]', 0.01, 3600.0, read_only=True),
     ),

@@ -3,12 +3,12 @@
 Pure (every time is an argument [ns], no clock inside), so the mock plant node, the
 serial bridge, an emulated microcontroller and a unit test drive the same decisions.
 
-- :class:`Brake`: on until the first command, and whenever commands stop; its
-  transitions are reported once each, so a node logs them once.
-- :class:`CommandWatchdog` (real time): each tick integrates the time that passed under
-  the newest command while that command is fresh (its stamp within ``timeout``), and
-  brakes otherwise. After a stall of the tick itself, queued commands have not been
-  read yet, so a stalled tick does not count against the command.
+- :class:`Brake`: whether the drive's command-loss reaction (:mod:`.command_loss`:
+  hold, brake or zero) is engaged: from the start until the first command, and whenever
+  commands stop; its transitions are reported once each, so a node logs them once.
+- :class:`CommandWatchdog` (real time): freshness by arrival on the receiver's clock,
+  stamps checked against it; each tick integrates the time that passed under the newest
+  fresh command, or under the command-loss reaction.
 - :class:`LockstepStepper`: the simulation owns the time; it advances one period only
   when the command stamped for the current step arrives, republishes the step while it
   waits, and reports a wait longer than ``wait_timeout`` once.
@@ -20,6 +20,8 @@ from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
+
+from anat_ros_util.stamps import stamp_refusal
 
 
 class BrakeEvent(Enum):
@@ -55,7 +57,7 @@ class Brake:
 
 @dataclass(frozen=True)
 class PlantTick:
-    """What one real-time tick does: integrate ``tau`` over ``dt_ns`` [ns], or brake."""
+    """One real-time tick: ``tau`` (``step``) or the command-loss reaction over ``dt_ns``."""
 
     step: bool
     tau: np.ndarray | None
@@ -64,35 +66,52 @@ class PlantTick:
 
 
 class CommandWatchdog:
-    """Real-time command freshness and brake; ``max_gap_ns`` bounds one integration."""
+    """Real-time command freshness, judged by arrival on the receiver's clock.
 
-    def __init__(self, timeout_ns: int, max_gap_ns: int = 1_000_000_000) -> None:
-        """No command yet, no tick yet, braked."""
+    A command counts from when it arrived (``arrival_ns``), never from its sender's
+    stamp: a stamp in the future would keep it fresh for ever. The stamp must still lie
+    within ``stamp_tolerance_ns`` of the arrival, or the command is refused (a clock
+    that jumped, a sender on another clock, a forged message). Each tick integrates the
+    time that passed under the newest command while it is fresh (arrived within
+    ``timeout_ns``); otherwise the drive's command-loss reaction takes over, for that
+    time too. So after a stall of the tick itself (the process did not run) the last
+    command is not applied over the stall; the commands queued meanwhile count from
+    when they are read. ``max_gap_ns`` bounds one integration.
+    """
+
+    def __init__(self, timeout_ns: int, stamp_tolerance_ns: int,
+                 max_gap_ns: int = 1_000_000_000) -> None:
+        """No command yet, no tick yet, the reaction engaged."""
         self.timeout_ns = int(timeout_ns)
+        self.stamp_tolerance_ns = int(stamp_tolerance_ns)
         self.max_gap_ns = int(max_gap_ns)
         self.brake = Brake()
-        self.command: tuple[int, np.ndarray] | None = None  # (stamp ns, tau)
+        self.command: tuple[int, np.ndarray] | None = None  # (arrival ns, tau)
         self.last_tick_ns: int | None = None
 
-    def on_command(self, stamp_ns: int, tau: np.ndarray) -> None:
-        """Store the newest command, stamped ``stamp_ns`` [ns]."""
-        self.command = (int(stamp_ns), tau)
+    def on_command(self, stamp_ns: int, arrival_ns: int, tau: np.ndarray) -> str | None:
+        """Store the command stamped ``stamp_ns`` that arrived at ``arrival_ns`` [ns].
+
+        Returns None, or why it was refused (its stamp too far from the arrival).
+        """
+        refusal = stamp_refusal(stamp_ns, arrival_ns, self.stamp_tolerance_ns)
+        if refusal is None:
+            self.command = (int(arrival_ns), tau)
+        return refusal
+
+    def fresh(self, now_ns: int) -> bool:
+        """Whether at ``now_ns`` the newest command arrived within the timeout."""
+        return self.command is not None and now_ns - self.command[0] <= self.timeout_ns
 
     def tick(self, now_ns: int) -> PlantTick:
         """The decision of the tick at ``now_ns`` [ns]."""
         last, self.last_tick_ns = self.last_tick_ns, int(now_ns)
         if last is None:
             return PlantTick(False, None, 0, None)  # the first tick only starts the clock
-        dt_ns = int(now_ns) - last
-        stalled = dt_ns > self.timeout_ns
-        command = self.command
-        if (command is not None and dt_ns > 0
-                and (stalled or now_ns - command[0] <= self.timeout_ns)):
-            # The robot keeps moving while the simulator is late: integrate the time
-            # that really passed, bounded so that a very long stall stays cheap.
-            return PlantTick(True, command[1], min(dt_ns, self.max_gap_ns),
-                             self.brake.release())
-        return PlantTick(False, None, max(dt_ns, 0), self.brake.engage())
+        dt_ns = min(max(int(now_ns) - last, 0), self.max_gap_ns)
+        if self.command is not None and dt_ns > 0 and self.fresh(now_ns):
+            return PlantTick(True, self.command[1], dt_ns, self.brake.release())
+        return PlantTick(False, None, dt_ns, self.brake.engage())
 
 
 class LockstepStepper:

@@ -25,3 +25,18 @@ def steady_ns() -> int:
     Both read CLOCK_MONOTONIC; this costs 0.05 us where ``Clock.now()`` costs 3 us.
     """
     return time.monotonic_ns()
+
+
+def stamp_refusal(stamp_ns: int, now_ns: int, tolerance_ns: int) -> str | None:
+    """Why a message stamped ``stamp_ns`` is refused on arrival at ``now_ns`` [ns], or None.
+
+    A receiver judges freshness by arrival on its own clock, never by the sender's
+    stamp; a stamp further than ``tolerance_ns`` from that clock (in the future or in
+    the past: a clock that jumped, a sender on another clock, a forged message) is
+    refused rather than trusted.
+    """
+    offset_ns = int(stamp_ns) - int(now_ns)
+    if abs(offset_ns) <= tolerance_ns:
+        return None
+    return (f'stamp {offset_ns * 1e-9:+.3f} s from this clock (tolerance '
+            f'{tolerance_ns * 1e-9:g} s)')

@@ -1,0 +1,81 @@
+"""The drive's command-loss reactions: a hold that carries joint 1, and zero that drops it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from anat_description.errors import ConfigError
+from anat_description.model import load_model
+from anat_hw_bridge.command_loss import DriveHold, HoldConfig, check_reaction
+from anat_hw_bridge.plant import Plant, PlantConfig, PlantState
+
+DT = 1e-3  # [s]
+
+
+def moving_state(anat) -> PlantState:
+    """A bent posture in mid-stroke, every joint moving (commands stop mid-lap)."""
+    q = anat.neutral() + np.array([0.0, 0.5, -0.6, 0.7, -0.5, 0.0, 0.0][:anat.nq])
+    v = np.array([0.05, 0.5, -0.5, 0.8, 1.0, 0.3, -0.3][:anat.nq])
+    return PlantState(q, v)
+
+
+def run(plant: Plant, state: PlantState, torque, seconds: float) -> list[PlantState]:
+    """Step ``plant`` under ``torque(q, v)`` for ``seconds``; every state."""
+    states = [state]
+    for _ in range(round(seconds / DT)):
+        state = plant.step(state, torque(state.q, state.v), DT)
+        states.append(state)
+    return states
+
+
+@pytest.mark.parametrize('mass_scale', [1.0, 1.2])
+@pytest.mark.parametrize('locked', [None, {}], ids=['5 joints', '7 joints'])
+def test_hold_carries_joint1_and_comes_to_rest(mass_scale, locked):
+    """From motion, the hold keeps joint 1 within 1 mm and stops every joint.
+
+    The plant may be 20 % heavier than the drive's model: the PD takes up the rest.
+    """
+    anat = load_model(locked=locked)
+    plant = Plant(anat.model, PlantConfig(mass_scale=mass_scale))
+    hold = DriveHold(anat.model)
+    start = moving_state(anat)
+    hold.engage(start.q)
+    states = run(plant, start, hold.torque, 3.0)
+    sag = max(abs(s.q[0] - start.q[0]) for s in states)
+    assert sag < 1e-3, sag
+    assert np.abs(states[-1].v).max() < 1e-2  # at rest: the PD is stable at 1 ms
+    assert np.abs(states[-1].q[1:] - start.q[1:]).max() < 0.1
+
+
+def test_hold_feed_forward_is_gravity_unless_given():
+    """Engaged without a torque, the feed-forward is the model's gravity (joint 1: ~63 N)."""
+    anat = load_model()
+    hold = DriveHold(anat.model)
+    hold.engage(anat.neutral())
+    assert hold.feed_forward[0] == pytest.approx(6.4 * 9.81, rel=1e-6)
+    given = np.arange(anat.nq, dtype=float)
+    hold.engage(anat.neutral(), given)
+    np.testing.assert_array_equal(hold.feed_forward, given)
+    assert np.all(np.abs(hold.torque(anat.neutral() - 1.0, np.full(anat.nq, 50.0)))
+                  <= anat.model.effortLimit)
+
+
+def test_zero_torque_lets_joint1_fall():
+    """Why zero is not the default: joint 1 drops more than 50 mm within 0.2 s."""
+    anat = load_model()
+    plant = Plant(anat.model)
+    start = moving_state(anat)
+    states = run(plant, start, lambda q, v: np.zeros(anat.nq), 0.2)
+    assert start.q[0] - states[-1].q[0] > 0.05
+
+
+def test_bad_reaction_and_gains_are_refused():
+    """An unknown reaction or a non-positive gain setting names itself."""
+    assert check_reaction('hold') == 'hold'
+    with pytest.raises(ConfigError, match='on_command_loss'):
+        check_reaction('coast')
+    with pytest.raises(ConfigError, match='hold_bandwidth'):
+        HoldConfig(bandwidth=0.0)
+    with pytest.raises(ConfigError, match='hold_damping_ratio'):
+        HoldConfig(damping_ratio=-1.0)
