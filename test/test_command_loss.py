@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from anat_description.errors import ConfigError
+from anat_description.hold import GravityHold, HoldConfig
 from anat_description.model import load_model
-from anat_hw_bridge.command_loss import DriveHold, HoldConfig, check_reaction
+from anat_hw_bridge.command_loss import check_reaction
 from anat_hw_bridge.plant import Plant, PlantConfig, PlantState
 
 DT = 1e-3  # [s]
@@ -38,7 +39,7 @@ def test_hold_carries_joint1_and_comes_to_rest(mass_scale, locked):
     """
     anat = load_model(locked=locked)
     plant = Plant(anat.model, PlantConfig(mass_scale=mass_scale))
-    hold = DriveHold(anat.model)
+    hold = GravityHold(anat.model)
     start = moving_state(anat)
     hold.engage(start.q)
     states = run(plant, start, hold.torque, 3.0)
@@ -51,7 +52,7 @@ def test_hold_carries_joint1_and_comes_to_rest(mass_scale, locked):
 def test_hold_feed_forward_is_gravity_unless_given():
     """Engaged without a torque, the feed-forward is the model's gravity (joint 1: ~63 N)."""
     anat = load_model()
-    hold = DriveHold(anat.model)
+    hold = GravityHold(anat.model)
     hold.engage(anat.neutral())
     assert hold.feed_forward[0] == pytest.approx(6.4 * 9.81, rel=1e-6)
     given = np.arange(anat.nq, dtype=float)

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from anat_control.reference_buffer import ReferencePoint
+from anat_control.safe_state import ResumeBlend
 from anat_control.tick_policy import ControllerTickPolicy, TickKind
 
 MS = 1_000_000  # [ns]
@@ -53,8 +55,12 @@ def test_fresh_state_and_covering_reference_track_the_interpolation():
     assert not p.holding
 
 
-def test_reference_running_out_enters_the_safe_hold_at_the_last_reference():
-    """Past the newest point + reference_timeout: hold at its position, at rest."""
+def test_reference_running_out_enters_the_safe_hold_where_the_robot_is():
+    """Past the newest point + reference_timeout: hold at the measured position, at rest.
+
+    Not at the last reference position: the robot may be away from it, and a hold
+    there would pull it across with a torque step.
+    """
     p = policy()
     p.add_reference(ref(0, 0.0))
     p.add_reference(ref(10 * MS, 0.7))
@@ -62,14 +68,47 @@ def test_reference_running_out_enters_the_safe_hold_at_the_last_reference():
     assert p.on_timer(20 * MS).kind is TickKind.TRACK  # the newest point, within timeout
     state(p, 21 * MS, q=0.9)
     tick = p.on_timer(21 * MS)
-    assert tick.kind is TickKind.HOLD and tick.entered_hold
-    np.testing.assert_allclose(tick.reference.q, 0.7)
+    assert tick.kind is TickKind.HOLD and tick.entered_hold and tick.reason == 'no_reference'
+    np.testing.assert_allclose(tick.reference.q, 0.9)
     np.testing.assert_allclose(tick.reference.v, 0.0)
     np.testing.assert_allclose(tick.reference.a, 0.0)
     state(p, 25 * MS, q=0.8)
     again = p.on_timer(25 * MS)
     assert again.kind is TickKind.HOLD and not again.entered_hold  # entered once
-    np.testing.assert_allclose(again.reference.q, 0.7)  # the hold point does not drift
+    np.testing.assert_allclose(again.reference.q, 0.9)  # the hold point does not drift
+
+
+def test_emergency_stop_latches_the_hold_until_reset_then_tracking_blends_back():
+    """E-stop: HOLD from the next tick, whatever the reference, until reset.
+
+    After the reset, TRACK starts at the measured state and joins the plan over the blend.
+    """
+    blend = ResumeBlend(np.full(2, 2.0), blend_time=0.1)
+    p = ControllerTickPolicy(2, 'realtime', 50 * MS, 10 * MS, blend=blend)
+    for k in range(0, 1000, 5):
+        p.add_reference(ref(k * MS, k * 1e-3))  # q_d = t, moving at 1 /s
+    state(p, 10 * MS, q=0.01)
+    assert p.on_timer(10 * MS).kind is TickKind.TRACK
+    p.emergency_stop()
+    state(p, 11 * MS, q=0.011)
+    tick = p.on_timer(11 * MS)
+    assert tick.kind is TickKind.HOLD and tick.reason == 'emergency_stop' and tick.entered_hold
+    state(p, 300 * MS, q=0.02)
+    assert p.on_timer(300 * MS).kind is TickKind.HOLD  # latched
+    p.reset()
+    state(p, 301 * MS, q=0.02)
+    tick = p.on_timer(301 * MS)
+    assert tick.kind is TickKind.TRACK and blend.active
+    np.testing.assert_allclose(tick.reference.q, 0.02)  # starts where the robot is
+    np.testing.assert_allclose(tick.reference.v, 0.0, atol=1e-12)  # at its velocity
+    np.testing.assert_allclose(tick.planned.q, 0.301)  # the plan went on
+    # T = 3.75 x 0.281 / 2.0 = 0.53 s (> blend_time): the offset's speed stays within
+    # half the limit.
+    assert blend.duration_ns == pytest.approx(3.75 * 0.281 / 2.0 * 1e9, rel=1e-6)
+    state(p, 900 * MS, q=0.9)
+    late = p.on_timer(900 * MS)  # after the blend: the plan itself
+    np.testing.assert_allclose(late.reference.q, late.planned.q)
+    assert not blend.active
 
 
 def test_hold_without_any_reference_rests_where_the_robot_is():

@@ -35,7 +35,7 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from anat_bringup.graph import LAYOUTS, MODES, GraphPlan, plan_graph, process_groups
+from anat_bringup.graph import LAYOUTS, MODES, NODES, GraphPlan, plan_graph, process_groups
 from anat_bringup.metrics import ErrorAccumulator, Metrics, format_table
 from anat_description.errors import AnatError, ConfigError
 from anat_description.model import AnatModel
@@ -409,7 +409,8 @@ def run(args: argparse.Namespace) -> int:
             module, group_options = group.command()
             processes.start(group.name, module, ros_args, [*group_options, *group.options(
                 args.executor, priority, cpu_list(loop_cpus), cpu_list(other_cpus))])
-        failure = _wait_for_loop(recorder, processes, plan, args.startup_timeout)
+        failure = _wait_for_loop(recorder, processes, plan, args.startup_timeout,
+                                 args.wait_for_listeners)
         if failure is None:
             cpu_before, wall_before = processes.cpu_seconds(), time.monotonic()
             failure = _record(recorder, processes, args.timeout, plan)
@@ -452,12 +453,22 @@ def _await_plant_report(recorder: Recorder, timeout: float = 1.5) -> None:
         recorder.spinner.spin_once(timeout_sec=0.05)
 
 
+def _listeners(recorder: Recorder, topic: str) -> int:
+    """Subscribers of ``topic`` outside the graph and this command (a bag, an RViz, a probe)."""
+    own = {node.name for node in NODES} | {recorder.get_name()}
+    return sum(1 for info in recorder.get_subscriptions_info_by_topic(topic)
+               if info.node_name not in own)
+
+
 def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
-                   timeout: float) -> str | None:
+                   timeout: float, listeners: int = 0) -> str | None:
     """Wait until plant, controller and IK are up and the recorder hears the controller.
 
     Only then does the trajectory start: the recorder must not miss the first ticks, and
-    the IK's output must already have its listener. Returns a failure message, or None.
+    the IK's output must already have its listener. With ``listeners`` > 0, the loop's
+    topics (joint_states, effort_command) must have that many subscribers outside the
+    graph too, so that a bag recorder started beside it sees the first command. Returns
+    a failure message, or None.
     """
     ns = plan.namespace + '/'
     topics = [ns + 'joint_states', ns + 'effort_command', ns + 'joint_reference']
@@ -467,7 +478,9 @@ def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
                 and recorder.count_subscribers(ns + 'joint_reference') > 0
                 and recorder.error_sub.get_publisher_count() > 0
                 and recorder.tool_sub.get_publisher_count() > 0
-                and (recorder.true_sub is None or recorder.true_sub.get_publisher_count() > 0)):
+                and (recorder.true_sub is None or recorder.true_sub.get_publisher_count() > 0)
+                and all(_listeners(recorder, ns + t) >= listeners
+                        for t in ('joint_states', 'effort_command'))):
             recorder.arm()
             return None
         failure = _death(processes)
@@ -534,7 +547,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "'none', or a list like '3' or '2-3' (default auto)")
     parser.add_argument('--wait-for-listeners', type=int, default=0,
                         help='start the motion only once this many more subscribers of '
-                        'workspace_reference (an RViz, a bag recorder) are matched')
+                        'workspace_reference, joint_states and effort_command (an RViz, a '
+                        'bag recorder) are matched')
     parser.add_argument('--timeout', type=float, default=None,
                         help='wall-clock limit of the run [s]')
     parser.add_argument('--startup-timeout', type=float, default=60.0,

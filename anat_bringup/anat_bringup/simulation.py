@@ -32,6 +32,8 @@ from anat_bringup.metrics import ErrorAccumulator, Metrics, format_table
 from anat_control.hierarchical import HierarchicalConfig
 from anat_control.ik import ClikIntegrator, IkConfig
 from anat_control.laws import TorqueOutput, make_law
+from anat_control.reference_buffer import ReferencePoint
+from anat_control.safe_state import ResumeBlend, limit_step
 from anat_description.errors import AnatError
 from anat_description.model import AnatModel
 from anat_description.validation import require_positive
@@ -57,6 +59,8 @@ class SimulationConfig:
     seed: int = 0  # seed of the measurement noise
     q_start: tuple[float, ...] | None = None
     check_reach: bool = True  # refuse a rectangle outside the model's workspace
+    blend_time: float = 0.5  # [s] the controller's entry blend, from the measured state
+    max_torque_step: float = 0.02  # the controller's command step bound, x effort limit
 
     def __post_init__(self) -> None:
         """Check the rate; the parts validate themselves."""
@@ -73,7 +77,9 @@ def simulation_config(plan: GraphPlan) -> SimulationConfig:
                             gains=controller.gains, ik=ik.ik, ik_max_step=ik.max_step,
                             rectangle=plan.config(TRAJECTORY).rectangle, plant=plant.plant,
                             seed=plant.seed, q_start=plan.q_start,
-                            check_reach=plan.config(TRAJECTORY).check_reach)
+                            check_reach=plan.config(TRAJECTORY).check_reach,
+                            blend_time=controller.blend_time,
+                            max_torque_step=controller.max_torque_step)
 
 
 @dataclass(frozen=True)
@@ -117,6 +123,11 @@ def run_offline(anat: AnatModel, config: SimulationConfig | None = None
     state = PlantState(q_start.copy(), np.zeros(anat.nq))
     q_m, v_m = plant.measure(state, rng)
     ref = ik.start(sample.x, sample.x_dot, sample.x_ddot, q_seed=q_m)
+    # The controller enters tracking from the measured state, as the node does.
+    blend = ResumeBlend(np.asarray(anat.model.velocityLimit), cfg.blend_time)
+    blend.start(0, q_m, v_m, ReferencePoint(0, ref.q, ref.v, ref.a))
+    max_step = cfg.max_torque_step * np.asarray(anat.model.effortLimit)
+    last_tau: np.ndarray | None = None
     errors = ErrorAccumulator(anat.joint_names)
     n = anat.nq
     rows = {name: np.empty((steps, width)) for name, width in
@@ -130,7 +141,9 @@ def run_offline(anat: AnatModel, config: SimulationConfig | None = None
             ref = ik.advance(ref, last, (sample.x, sample.x_dot, sample.x_ddot),
                              period_ns * 1e-9, cfg.ik_max_step)
             q_m, v_m = plant.measure(state, rng)
-        command = output.compute(q_m, v_m, ref.q, ref.v, ref.a)
+        law_ref = blend.apply(t_ns, ReferencePoint(t_ns, ref.q, ref.v, ref.a))
+        command = output.compute(q_m, v_m, law_ref.q, law_ref.v, law_ref.a)
+        tau = last_tau = limit_step(command.tau, last_tau, max_step)
         x_m = anat.tool_position(fk_data, q_m)
         x = anat.tool_position(fk_data, state.q)
         errors.add_joint(ref.q - q_m)
@@ -138,10 +151,10 @@ def run_offline(anat: AnatModel, config: SimulationConfig | None = None
         errors.add_workspace(float(np.linalg.norm(sample.x - x_m)))
         errors.add_true_workspace(float(np.linalg.norm(sample.x - x)))
         times[k], task_error[k] = t_ns * 1e-9, ref.task_error
-        for name, value in (('q', state.q), ('q_d', ref.q), ('tau', command.tau),
+        for name, value in (('q', state.q), ('q_d', ref.q), ('tau', tau),
                             ('x', x), ('x_d', sample.x)):
             rows[name][k] = value
-        state = plant.step(state, plant.saturate(command.tau), period_ns * 1e-9)
+        state = plant.step(state, plant.saturate(tau), period_ns * 1e-9)
     metrics = errors.metrics(laps=cfg.rectangle.laps, mode='offline',
                              controller=cfg.controller, control_rate_hz=cfg.rate_hz,
                              duration_s=end_ns * 1e-9)

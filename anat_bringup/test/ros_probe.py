@@ -3,12 +3,17 @@
     python ros_probe.py record SECONDS OUT.json   # first messages of every ANAT topic
     python ros_probe.py set NODE NAME JSON_VALUE  # a live parameter set; prints result
     python ros_probe.py graph SECONDS OUT.json    # topics and who publishes them
+    python ros_probe.py inject SECONDS OUT.json   # bad joint_reference points; what the
+                                                  # controller published and reported
+    python ros_probe.py estop true|false          # call the controller's e-stop service
     python ros_probe.py follow OUT.jsonl          # the plant's true state and the
                                                   # diagnostics, a line each, until stopped
 
 Every topic is subscribed with rclpy's default profile (reliable, volatile, depth 10),
 as ``ros2 topic echo`` does, except workspace_path, which is latched: there the probe
-asks for TRANSIENT_LOCAL, as ``ros2 topic echo`` adapts to a latched publisher.
+asks for TRANSIENT_LOCAL, and the loop's best-effort topics (joint_states,
+effort_command, /clock): there it asks for BEST_EFFORT, as ``ros2 topic echo`` adapts to
+the publisher.
 The environment (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE) comes from the test.
 """
 
@@ -27,7 +32,7 @@ from rcl_interfaces.msg import Parameter, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RclpyParameter
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -59,6 +64,8 @@ TOPICS = {
     '/clock': Clock,
 }
 KEEP = 200  # messages kept per topic
+#: The loop's topics are best effort; a reliable reader would match nothing.
+BEST_EFFORT = ('joint_states', 'effort_command', '/clock')
 
 
 def record(seconds: float, out: str) -> None:
@@ -78,6 +85,8 @@ def record(seconds: float, out: str) -> None:
         qos: Any = 10
         if name == 'workspace_path':
             qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        elif name in BEST_EFFORT:
+            qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         subscriptions[name] = node.create_subscription(msg_type, name, keeper(name), qos)
     deadline = time.monotonic() + seconds
     look = 0.0
@@ -136,8 +145,72 @@ def graph(seconds: float, out: str) -> None:
     node.destroy_node()
 
 
+def inject(seconds: float, out: str) -> None:
+    """Publish joint_reference messages with one bad point of each kind, for ``seconds``.
+
+    Writes the controller's last diagnostics values and every effort it commanded.
+    """
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    node = Node('anat_test_injector')
+    names = ['joint1', 'joint2', 'joint3', 'joint4', 'joint5']
+    publisher = node.create_publisher(  # as the IK's: the controller asks for it
+        JointTrajectory, 'joint_reference',
+        QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    efforts: list[list[float]] = []
+    values: dict[str, str] = {}
+    node.create_subscription(JointState, 'effort_command',
+                             lambda m: efforts.append(list(m.effort)),
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if 'anat_controller' in status.name:
+                values.update({kv.key: kv.value for kv in status.values})
+
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
+    bad = [  # (time_from_start [s], positions, velocities)
+        (0.1, [5.0, 0.0, 0.0, 0.0, 0.0], []),  # 5 m on a 0.5 m stroke
+        (-0.1, [0.25, 0.0, 0.0, 0.0, 0.0], []),  # before the message's stamp
+        (0.1, [0.25, 0.0, 0.0, 0.0], []),  # one position short
+        (0.1, [0.25, 0.0, 0.0, 0.0, 0.0], [0.0, 50.0, 0.0, 0.0, 0.0]),  # 50 rad/s
+    ]
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        msg = JointTrajectory(joint_names=names)
+        msg.header.stamp = node.get_clock().now().to_msg()
+        for t, q, v in bad:
+            sec = int(t // 1)
+            msg.points.append(JointTrajectoryPoint(
+                positions=q, velocities=v,
+                time_from_start=Duration(sec=sec, nanosec=int(round((t - sec) * 1e9)))))
+        publisher.publish(msg)
+        rclpy.spin_once(node, timeout_sec=0.2)
+    with open(out, 'w', encoding='utf-8') as f:
+        json.dump({'diagnostics': values, 'efforts': efforts}, f)
+    node.destroy_node()
+
+
+def estop(on: bool) -> None:
+    """Call anat_controller/emergency_stop (SetBool) once; print the answer as JSON."""
+    from std_srvs.srv import SetBool
+
+    node = Node('anat_test_estop')
+    client = node.create_client(SetBool, 'anat_controller/emergency_stop')
+    if not client.wait_for_service(timeout_sec=20.0):
+        print(json.dumps({'error': 'no emergency_stop service'}))
+        return
+    future = client.call_async(SetBool.Request(data=on))
+    rclpy.spin_until_future_complete(node, future, timeout_sec=20.0)
+    result = future.result()
+    print(json.dumps({'success': result.success, 'message': result.message, 't':
+                      time.monotonic()} if result is not None else {'error': 'no answer'}))
+    node.destroy_node()
+
+
 def follow(out: str) -> None:
-    """Write each true state (positions) and diagnostics status as a JSON line, flushed.
+    """Write each true state, command and diagnostics status as a JSON line, flushed.
 
     Every line carries ``t``, the arrival on CLOCK_MONOTONIC, which every process of
     the machine shares, so a test can line the samples up with what it did and when.
@@ -145,7 +218,8 @@ def follow(out: str) -> None:
     node = Node('anat_test_follower')
     with open(out, 'w', encoding='utf-8') as f:
         def on_state(msg: JointState) -> None:
-            f.write(json.dumps({'t': time.monotonic(), 'q': list(msg.position)}) + '\n')
+            f.write(json.dumps({'t': time.monotonic(), 'q': list(msg.position),
+                                'v': list(msg.velocity), 'e': list(msg.effort)}) + '\n')
             f.flush()
 
         def on_diagnostics(msg: DiagnosticArray) -> None:
@@ -156,8 +230,14 @@ def follow(out: str) -> None:
                                     'message': status.message}) + '\n')
             f.flush()
 
+        def on_command(msg: JointState) -> None:
+            f.write(json.dumps({'t': time.monotonic(), 'c': list(msg.effort)}) + '\n')
+            f.flush()
+
         node.create_subscription(JointState, 'anat_mock_plant/true_joint_states', on_state,
                                  100)
+        node.create_subscription(JointState, 'effort_command', on_command, QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
         node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
         try:
             rclpy.spin(node)
@@ -176,6 +256,10 @@ def main() -> None:
             set_parameter(sys.argv[2], sys.argv[3], sys.argv[4])
         elif command == 'graph':
             graph(float(sys.argv[2]), sys.argv[3])
+        elif command == 'inject':
+            inject(float(sys.argv[2]), sys.argv[3])
+        elif command == 'estop':
+            estop(sys.argv[2] == 'true')
         elif command == 'follow':
             follow(sys.argv[2])
         else:

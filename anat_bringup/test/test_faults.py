@@ -17,16 +17,34 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 
 from anat_bringup.graph import CONTROLLER, NODES, PLANT, plan_graph
+from anat_description.model import load_model
 
-from ros_helpers import HERE, new_domain_id, node_args, started
+from ros_helpers import HERE, new_domain_id, node_args, probe, started
 
 RATE = 500.0  # [Hz] light enough for a loaded CI machine, one process per node
 COMMAND_TIMEOUT = 0.1  # [s] the plant's default
 SETTLED = 0.25  # [s] after a kill: the timeout, the transport and a margin
+#: The largest change from one command to the next (the controller's max_torque_step)
+#: when the safe state is entered or left, or a restarted controller takes over: 2 % of
+#: each joint's effort limit (5 N on joint 1; tracking itself moves it by about 0.4 N).
+STEP_BOUND = 0.02
+EFFORT_LIMIT = load_model().model.effortLimit
+
+
+@pytest.fixture(autouse=True)
+def udp_transport(monkeypatch):
+    """Every process of these tests talks over UDPv4 on loopback, not shared memory.
+
+    After several kill -9 in a row, a restarted node on Fast DDS's shared-memory
+    transport sometimes never received joint_states (1 run in about 4 here: it said
+    'waiting for joint_states' for 90 s); over UDPv4 it always did. README says so.
+    """
+    monkeypatch.setenv('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
 
 
 def graph_files(tmp_path: Path, reaction: str) -> list[str]:
@@ -84,18 +102,46 @@ def kill(proc: subprocess.Popen) -> float:
     return t
 
 
+def start_tracking(stack: ExitStack, args: list[str], domain: int, follow: Path, log: Path,
+                   deaf: list[str]) -> tuple[subprocess.Popen, float]:
+    """Start a controller and wait until it tracks; its process and its start time.
+
+    A controller that has heard no joint_states 30 s after its start (it says 'waiting
+    for joint_states') is killed and started again, once, and noted in ``deaf``: on
+    Fast DDS, after several kill -9 in a row, a restarted node sometimes never receives
+    the plant's topic (over shared memory and over UDPv4 alike). The safety the test
+    checks does not depend on it: the drive holds meanwhile.
+    """
+    for attempt in range(2):
+        started_at = time.monotonic()
+        proc = stack.enter_context(started(args, domain, log.with_suffix(f'.{attempt}.log')))
+        try:
+            wait_for(lambda since=started_at: status_since(
+                follow, CONTROLLER, since, 'hierarchical control'), 30.0, f'{log.stem} to track')
+            return proc, started_at
+        except AssertionError:
+            heard = not status_since(follow, CONTROLLER, started_at, 'waiting for joint_states')
+            deaf.append(f'{log.stem}: {"no report" if heard else "heard no joint_states"}')
+            kill(proc)
+    raise AssertionError(f'{log.stem} did not track in two starts: {deaf}')
+
+
 @pytest.mark.parametrize('reaction, kills', [('hold', 10), ('zero', 1)])
 def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kills):
     """kill -9 the controller mid-lap: with 'hold' joint 1 stays within 1 mm, ten times.
 
-    Each time the controller is restarted and tracks again before the next kill. With
-    'zero' joint 1 falls, which is why it is not the default. At the end the plant is
-    killed: the controller reports the lost state as an ERROR in /diagnostics.
+    Each time the controller is restarted; it takes over from the drive's hold without a
+    torque step above STEP_BOUND (it blends from the measured state onto the reference
+    that moved on meanwhile) and tracks again before the next kill. With 'zero' joint 1
+    falls, which is why it is not the default. At the end the plant is killed: the
+    controller reports the lost state as an ERROR in /diagnostics.
     """
     domain = new_domain_id()
     ros_args = graph_files(tmp_path, reaction)
     follow = tmp_path / 'follow.jsonl'
     modules = {node.name: node.module for node in NODES}
+    controller_args = node_args(modules[CONTROLLER], *ros_args)
+    deaf: list[str] = []
     with ExitStack() as stack:
         stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
                                     domain, tmp_path / 'probe.log'))
@@ -104,14 +150,17 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
                                                     tmp_path / f'{name}.log'))
                   for name, module in modules.items() if name != CONTROLLER}
         for k in range(kills):
-            started_at = time.monotonic()
-            controller = stack.enter_context(started(
-                node_args(modules[CONTROLLER], *ros_args), domain,
-                tmp_path / f'controller_{k}.log'))
-            wait_for(lambda since=started_at: status_since(follow, CONTROLLER, since,
-                                                           'hierarchical control'),
-                     90.0, f'the controller to track (start {k})')
+            controller, started_at = start_tracking(stack, controller_args, domain, follow,
+                                                    tmp_path / f'controller_{k}', deaf)
+            wait_for(lambda: bool(joint1_after(follow, time.monotonic() - 0.3, time.monotonic())),
+                     20.0, 'the true state to reach the probe')
             time.sleep(0.5)  # mid-lap
+            if k > 0:  # the restarted controller took over from the drive's hold
+                bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
+                handover = takeover_step(follow, started_at)
+                assert np.all(handover <= bound), (k, handover)
+                steps = effort_steps(follow, started_at, time.monotonic())
+                assert np.all(steps <= bound), (k, steps)
             t_kill = kill(controller)
             time.sleep(1.2)
             before = joint1_after(follow, t_kill - 0.1, t_kill)
@@ -125,12 +174,77 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
             else:
                 assert before[-1] - min(after) > 0.02, (before[-1], min(after))
         if reaction == 'hold':
-            controller = stack.enter_context(started(
-                node_args(modules[CONTROLLER], *ros_args), domain,
-                tmp_path / 'controller_last.log'))
-            started_at = time.monotonic()
-            wait_for(lambda: status_since(follow, CONTROLLER, started_at,
-                                          'hierarchical control'), 90.0, 'the controller')
+            start_tracking(stack, controller_args, domain, follow,
+                           tmp_path / 'controller_last', deaf)
             t_kill = kill(others[PLANT])
             wait_for(lambda: status_since(follow, CONTROLLER, t_kill, 'joint_states lost',
                                           level=2), 3.0, 'the controller to report')
+    print(f'restarts that heard nothing and were started again: {len(deaf)} {deaf}')
+    assert len(deaf) <= 2, deaf
+
+
+def effort_steps(path: Path, since: float, until: float) -> np.ndarray:
+    """Per joint, the largest change from one effort_command to the next.
+
+    (The applied torque may step by several of these when commands bunch up behind a
+    stall of the loop: the plant applies the newest.)
+    """
+    efforts = np.array([s['c'][:5] for s in samples(path)
+                        if 'c' in s and since <= s['t'] <= until])
+    return np.abs(np.diff(efforts, axis=0)).max(axis=0)
+
+
+def takeover_step(path: Path, since: float) -> np.ndarray:
+    """|first command after ``since`` - the torque the plant applied just before it|."""
+    got = samples(path)
+    first = next(s for s in got if 'c' in s and s['t'] > since)
+    applied = [s['e'][:5] for s in got if 'e' in s and since < s['t'] < first['t']]
+    assert applied, 'no applied torque seen before the first command'
+    return np.abs(np.array(first['c'][:5]) - np.array(applied[-1]))
+
+
+def estop(domain: int, on: bool) -> float:
+    """Call the controller's e-stop service; the monotonic time of its answer."""
+    result = probe(domain, 'estop', 'true' if on else 'false')
+    assert result.returncode == 0, result.stderr
+    answer = json.loads(result.stdout.strip().splitlines()[-1])
+    assert answer.get('success'), answer
+    return float(answer['t'])
+
+
+def test_emergency_stop_holds_and_reset_resumes_without_a_torque_step(tmp_path):
+    """E-stop mid-lap: the safe hold carries joint 1; reset: tracking resumes smoothly.
+
+    The safe state is latched (an ERROR in /diagnostics) until the explicit reset;
+    after it the applied torque changes by no more than it does while tracking.
+    """
+    domain = new_domain_id()
+    ros_args = graph_files(tmp_path, 'hold')
+    follow = tmp_path / 'follow.jsonl'
+    with ExitStack() as stack:
+        stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
+                                    domain, tmp_path / 'probe.log'))
+        time.sleep(1.5)
+        t0 = time.monotonic()
+        for node in NODES:
+            stack.enter_context(started(node_args(node.module, *ros_args), domain,
+                                        tmp_path / f'{node.name}.log'))
+        wait_for(lambda: status_since(follow, CONTROLLER, t0, 'hierarchical control'), 90.0,
+                 'the controller to track')
+        time.sleep(1.0)
+        tracking = effort_steps(follow, time.monotonic() - 1.0, time.monotonic())
+        t_stop = estop(domain, True)
+        wait_for(lambda: status_since(follow, CONTROLLER, t_stop, 'emergency stop latched',
+                                      level=2), 3.0, 'the e-stop report')
+        time.sleep(1.0)
+        held = joint1_after(follow, t_stop + 0.3, time.monotonic())
+        t_reset = estop(domain, False)
+        wait_for(lambda: status_since(follow, CONTROLLER, t_reset, 'hierarchical control'),
+                 5.0, 'tracking after the reset')
+        time.sleep(1.0)
+        resumed = effort_steps(follow, t_reset - 0.05, time.monotonic())
+        stopping = effort_steps(follow, t_stop - 0.05, t_stop + 0.3)
+    assert held and max(held) - min(held) < 1e-3
+    bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
+    assert np.all(stopping <= bound), (stopping, bound)
+    assert np.all(resumed <= bound), (resumed, bound, tracking)

@@ -503,3 +503,28 @@ def test_realtime_plant_holds_against_gravity_without_commands(tmp_path):
     weight = 6.4 * 9.81  # [N] everything joint 1 lifts (anat_description.parameters)
     assert all(s['effort'][0] == pytest.approx(weight, rel=1e-3) for s in states[1:])
     assert all(abs(e) < 1e-6 for s in states[1:] for e in s['effort'][1:])
+
+
+def test_controller_refuses_bad_reference_points_and_stays_safe(tmp_path):
+    """Points beyond the stroke, before their stamp, short, or too fast are refused.
+
+    Against the running controller and plant (real time, one process each): the
+    controller stays up, counts each kind in /diagnostics, and every effort it commands
+    stays finite and within the URDF limits (it holds: no valid reference arrives).
+    """
+    domain = new_domain_id()
+    plant = node_args('anat_hw_bridge.mock_plant_node', '-p', 'rate:=200.0')
+    controller = node_args('anat_control.controller_node', '-p', 'rate:=200.0')
+    with started(plant, domain, tmp_path / 'plant.log'), \
+            started(controller, domain, tmp_path / 'controller.log') as proc:
+        seen = probe(domain, 'inject', '6', str(tmp_path / 'inject.json'))
+        assert proc.poll() is None, (tmp_path / 'controller.log').read_text()
+    assert seen.returncode == 0, seen.stderr
+    data = json.loads((tmp_path / 'inject.json').read_text())
+    values = data['diagnostics']
+    for kind in ('position_limit', 'negative_time', 'length', 'velocity_limit'):
+        assert int(values[f'refused_{kind}']) > 0, values
+    limits = load_model().model.effortLimit
+    assert data['efforts'], 'the controller commanded nothing'
+    for effort in data['efforts']:
+        assert np.all(np.isfinite(effort)) and np.all(np.abs(effort) <= limits + 1e-9)

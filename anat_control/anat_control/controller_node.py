@@ -28,24 +28,24 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
+from std_msgs.msg import Bool, Header
+from std_srvs.srv import SetBool
 from trajectory_msgs.msg import JointTrajectory
 
 from anat_control.controller_params import CONTROLLER_SPEC, ControllerConfig
 from anat_control.laws import TorqueOutput, make_law
+from anat_control.reference_check import KINDS as REFUSAL_KINDS
+from anat_control.reference_check import JointLimits, screen_points
+from anat_control.safe_state import ResumeBlend, SafeState, limit_step
 from anat_control.tick_policy import ControllerTickPolicy, Tick, TickKind
 from anat_description.errors import InvalidInput
-from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
+from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, KindThrottle
 from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
-from anat_ros_util.qos import RECORD_QOS, REFERENCE_QOS, STATE_QOS
+from anat_ros_util.qos import LATCHED_QOS, RECORD_QOS, REFERENCE_QOS, STATE_QOS
 from anat_ros_util.stamps import NS_PER_S, set_stamp, stamp_refusal, steady_ns
-
-
-def _zeros(n: int) -> list[float]:
-    return [0.0] * n
 
 
 class ControllerNode(Node):
@@ -59,10 +59,15 @@ class ControllerNode(Node):
         self.config = self.params.require(lambda c: c.for_joints(self.anat.nq))
         self.output = TorqueOutput(make_law(self.config.controller, self.anat.model,
                                             self.config.gains), self.anat.model)
-        self.policy = ControllerTickPolicy(self.anat.nq, self.config.mode,
-                                           int(self.config.state_timeout * 1e9),
-                                           int(self.config.reference_timeout * 1e9),
-                                           self.config.trigger)
+        model = self.anat.model
+        self.policy = ControllerTickPolicy(
+            self.anat.nq, self.config.mode, int(self.config.state_timeout * 1e9),
+            int(self.config.reference_timeout * 1e9), self.config.trigger,
+            ResumeBlend(np.asarray(model.velocityLimit), self.config.blend_time))
+        self.safe = SafeState(model, self.config.hold, self.config.safe_ramp)
+        self.max_step = self.config.max_torque_step * np.asarray(model.effortLimit)
+        # [N, N.m] the last command sent; None before the first and after a lost state
+        self.last_tau: np.ndarray | None = None
         self.params.on_change(self._apply)
         # Warm the law's first-call paths (buffers, Pinocchio's pool) before the loop.
         neutral = self.anat.neutral()
@@ -70,7 +75,11 @@ class ControllerNode(Node):
         self.fk_data = self.anat.model.createData()
         self.names = list(self.anat.joint_names)
         self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0, 'refused': 0,
-                       'refused_stamps': 0}
+                       'refused_joint_states': 0, 'refused_stamps': 0, 'refused_names': 0,
+                       'refused_non_finite': 0, 'emergency_stops': 0,
+                       **{f'refused_{kind}': 0 for kind in REFUSAL_KINDS}}
+        self.throttle = KindThrottle()
+        self.limits: dict[tuple[str, ...], JointLimits] = {}  # per name order
         self.stamp_tolerance_ns = int(self.config.stamp_tolerance * 1e9)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
@@ -85,6 +94,12 @@ class ControllerNode(Node):
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, STATE_QOS)
         self.create_subscription(JointTrajectory, 'joint_reference', self._on_reference,
                                  REFERENCE_QOS)
+        # Emergency stop: a latched Bool topic (true latches) and a SetBool service (true
+        # latches, false is the explicit reset); the state is published latched.
+        self.estop_pub = self.create_publisher(Bool, '~/emergency_stop_active', LATCHED_QOS)
+        self.estop_pub.publish(Bool(data=False))
+        self.create_subscription(Bool, 'emergency_stop', self._on_estop_topic, LATCHED_QOS)
+        self.create_service(SetBool, '~/emergency_stop', self._on_estop_service)
         if self.config.mode == 'realtime':
             self.create_timer(1.0 / self.config.rate, self._on_timer)
         self.create_timer(1.0, self._diagnose, clock=self.steady)
@@ -105,17 +120,14 @@ class ControllerNode(Node):
             q = self.anat.reorder(list(msg.name), np.asarray(msg.position, dtype=float))
             v = self.anat.reorder(list(msg.name), np.asarray(msg.velocity, dtype=float))
         except InvalidInput as exc:
-            self.counts['refused'] += 1
-            self.get_logger().error(f'joint_states refused: {exc}', throttle_duration_sec=5.0)
+            self._refuse('joint_states', 1, f'joint_states refused: {exc}')
             return
         # Freshness by arrival on this node's clock; a stamp far from it is not trusted.
         now_ns = self.get_clock().now().nanoseconds
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         refusal = stamp_refusal(stamp_ns, now_ns, self.stamp_tolerance_ns)
         if refusal is not None:
-            self.counts['refused_stamps'] += 1
-            self.get_logger().error(f'joint_states refused: {refusal}',
-                                    throttle_duration_sec=5.0)
+            self._refuse('stamps', 1, f'joint_states refused: {refusal}')
             return
         tick = self.policy.on_state(stamp_ns, q, v, now_ns)
         if tick is not None:
@@ -129,34 +141,63 @@ class ControllerNode(Node):
                 raise InvalidInput(f'joint_reference names {list(names)}; expected '
                                    f'{self.names}')
         except InvalidInput as exc:
-            self.counts['refused'] += 1
-            self.get_logger().error(f'joint_reference refused: {exc}',
-                                    throttle_duration_sec=5.0)
+            self._refuse('names', 1, f'joint_reference refused: {exc}')
             return
-        n = self.anat.nq
-        points = [p for p in msg.points if len(p.positions) == n]
-        if len(points) < len(msg.points):
-            self.counts['refused'] += len(msg.points) - len(points)
-            self.get_logger().error('joint_reference point without one position per '
-                                    'joint refused', throttle_duration_sec=5.0)
-        if points:
-            # One array per field for the whole message; velocities and accelerations
-            # are 0 where a point has none. Columns in message order -> model order.
-            q = np.array([p.positions for p in points], dtype=float)[:, order]
-            v, a = (np.array([getattr(p, f) if len(getattr(p, f)) == n else _zeros(n)
-                              for p in points], dtype=float)[:, order]
-                    for f in ('velocities', 'accelerations'))
+        limits = self.limits.get(names)
+        if limits is None:
+            limits = self.limits[names] = JointLimits.of(self.anat.model, order)
+        points = msg.points
+        screened = screen_points(
+            [p.time_from_start.sec * NS_PER_S + p.time_from_start.nanosec for p in points],
+            [p.positions for p in points], [p.velocities for p in points],
+            [p.accelerations for p in points], limits, names)
+        for kind, count in screened.refused.items():
+            self._refuse(kind, count, f'joint_reference point refused '
+                         f'({count} this message): {screened.reasons[kind]}')
+        if screened.offsets_ns:
+            # Columns in message order -> model order.
             base = Time.from_msg(msg.header.stamp).nanoseconds
-            times = [base + p.time_from_start.sec * NS_PER_S + p.time_from_start.nanosec
-                     for p in points]
-            refused = self.policy.add_references(times, q, v, a)
+            times = [base + t for t in screened.offsets_ns]
+            refused = self.policy.add_references(times, screened.q[:, order],
+                                                 screened.v[:, order], screened.a[:, order])
             if refused:
-                self.counts['refused'] += refused
-                self.get_logger().error(f'{refused} joint_reference points with non-finite '
-                                        'values refused', throttle_duration_sec=5.0)
+                self._refuse('non_finite', refused, f'{refused} joint_reference points with '
+                             'non-finite values refused')
         tick = self.policy.poll()
         if tick is not None:
             self._command(tick)
+
+    def _on_estop_topic(self, msg: Bool) -> None:
+        if msg.data:
+            self._set_estop(True, 'emergency_stop topic')
+
+    def _on_estop_service(self, request: SetBool.Request, response: SetBool.Response
+                          ) -> SetBool.Response:
+        self._set_estop(bool(request.data), '~/emergency_stop service')
+        response.success = True
+        response.message = ('emergency stop latched: safe hold until reset'
+                            if request.data else 'reset: tracking resumes through a blend')
+        return response
+
+    def _set_estop(self, on: bool, source: str) -> None:
+        """Latch (``on``) or reset the emergency stop; say so once per change."""
+        if on == self.policy.estopped:
+            return
+        if on:
+            self.policy.emergency_stop()
+            self.counts['emergency_stops'] += 1
+            self.get_logger().error(f'EMERGENCY STOP from the {source}: safe hold latched')
+        else:
+            self.policy.reset()
+            self.get_logger().warning(f'emergency stop reset from the {source}: resuming')
+        self.estop_pub.publish(Bool(data=on))
+
+    def _refuse(self, kind: str, count: int, message: str) -> None:
+        """Count ``count`` refused inputs of ``kind``; log at most once per kind per 5 s."""
+        self.counts['refused'] += count
+        self.counts[f'refused_{kind}'] += count
+        if self.throttle.allow(kind, steady_ns()):
+            self.get_logger().error(message)
 
     # Ticks -----------------------------------------------------------------------
     def _on_timer(self) -> None:
@@ -164,12 +205,15 @@ class ControllerNode(Node):
         if self.policy.on_arrival:  # the states tick; this only counts their absence
             if self.policy.stale(now_ns):
                 self.counts['no_state'] += 1
+                self.last_tau = None
+                self.policy.tracking = False  # a state after the gap re-enters by a blend
             return
         self._count_or_command(self.policy.on_timer(now_ns))
 
     def _count_or_command(self, tick: Tick) -> None:
         if tick.kind is TickKind.NO_STATE:
             self.counts['no_state'] += 1
+            self.last_tau = None  # the drive's reaction acts now, not our last command
             return  # no command: the plant's watchdog brakes
         self._command(tick)
 
@@ -181,27 +225,32 @@ class ControllerNode(Node):
         # time in lockstep (where the wall-clock pace is the plant's to report).
         self.monitor.tick((steady_ns() if self.config.mode == 'realtime'
                            else tick.t_ns) * 1e-9)
-        if tick.entered_hold:
-            self.counts['holds'] += 1
-            self.get_logger().warning('no fresh joint_reference: holding position')
         q, v, ref = tick.q, tick.v, tick.reference
+        planned = tick.planned if tick.planned is not None else ref
         try:
-            command = self.output.compute(q, v, ref.q, ref.v, ref.a)
+            if tick.kind is TickKind.HOLD:
+                torque = self._safe_torque(tick)
+            else:
+                self.safe.leave()
+                command = self.output.compute(q, v, ref.q, ref.v, ref.a)
+                torque = command.tau
+                self.counts['saturated'] += int(command.saturated.any())
         except InvalidInput as exc:
-            self.counts['refused'] += 1
-            self.get_logger().error(f'no command: {exc}', throttle_duration_sec=5.0)
+            self._refuse('joint_states', 1, f'no command: {exc}')
             return
+        torque = limit_step(torque, self.last_tau, self.max_step)
         self.counts['ticks'] += 1
-        self.counts['saturated'] += int(command.saturated.any())
+        self.last_tau = torque
         # The command first (the loop waits for it), stamped with the state it answers;
         # then the records. The three messages are reused, filled in place.
-        tau = command.tau.tolist()
+        tau = torque.tolist()
         set_stamp(self.command_msg.header.stamp, tick.stamp_ns)
         self.command_msg.effort = tau
         self.command_pub.publish(self.command_msg)
         error = self.error_msg
         set_stamp(error.header.stamp, tick.t_ns)
-        error.position, error.velocity = (ref.q - q).tolist(), (ref.v - v).tolist()
+        error.position = (planned.q - q).tolist()  # against the plan, not the blend
+        error.velocity = (planned.v - v).tolist()
         error.effort = tau
         self.error_pub.publish(error)
         tool = self.tool_msg
@@ -209,6 +258,20 @@ class ControllerNode(Node):
         tool.point.x, tool.point.y, tool.point.z = self.anat.tool_position(
             self.fk_data, q).tolist()
         self.tool_pub.publish(tool)
+
+    def _safe_torque(self, tick: Tick) -> np.ndarray:
+        """The safe state's torque [N, N.m]: entered (ramp from the last command) once."""
+        assert tick.q is not None and tick.v is not None
+        if not (np.isfinite(tick.q).all() and np.isfinite(tick.v).all()):
+            raise InvalidInput('joint_states has non-finite values')
+        if tick.entered_hold or not self.safe.active:
+            self.counts['holds'] += 1
+            self.safe.enter(tick.t_ns, tick.q, self.last_tau)
+            why = ('emergency stop' if tick.reason == 'emergency_stop'
+                   else 'no fresh joint_reference')
+            self.get_logger().warning(f'{why}: safe hold at the measured position '
+                                      '(gravity + PD), ramped in')
+        return self.safe.torque(tick.t_ns, tick.q, tick.v)
 
     def _diagnose(self) -> None:
         report = self.monitor.report()
@@ -220,6 +283,8 @@ class ControllerNode(Node):
             level, message = ERROR, (
                 f'joint_states lost: none for {(now_ns - self.policy.arrival_ns) * 1e-6:.0f} '
                 'ms; not commanding (the drive reacts on its own)')
+        elif self.policy.estopped:
+            level, message = ERROR, 'emergency stop latched: safe hold until reset'
         elif self.policy.holding:
             level, message = WARN, 'holding: no fresh joint_reference'
         else:

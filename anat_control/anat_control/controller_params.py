@@ -9,6 +9,7 @@ from typing import Any
 from anat_control.hierarchical import HierarchicalConfig
 from anat_control.laws import LAWS
 from anat_description.errors import ConfigError
+from anat_description.hold import HoldConfig
 from anat_description.validation import require_positive
 from anat_ros_util.model_params import MODEL_PARAMS
 from anat_ros_util.params import NodeSpec, ParamSpec
@@ -34,6 +35,10 @@ class ControllerConfig:
     state_timeout: float  # [s]
     frame_id: str
     stamp_tolerance: float = 0.5  # [s] largest |joint_states stamp - arrival| accepted
+    safe_ramp: float = 0.05  # [s] from the last command to the full safe hold
+    blend_time: float = 0.5  # [s] shortest re-entry blend onto the reference
+    hold: HoldConfig = HoldConfig()
+    max_torque_step: float = 0.02  # fraction of each effort limit, per command
 
     def __post_init__(self) -> None:
         """Check the fields; raise ConfigError naming field, value and rule."""
@@ -52,6 +57,9 @@ class ControllerConfig:
                 f'state_timeout = {self.state_timeout:g} s must be at least two periods '
                 f'(2 / rate = {2.0 / self.rate:g} s): every state would count as lost')
         require_positive('stamp_tolerance', self.stamp_tolerance)
+        require_positive('safe_ramp', self.safe_ramp)
+        require_positive('blend_time', self.blend_time)
+        require_positive('max_torque_step', self.max_torque_step)
 
     def for_joints(self, n: int) -> ControllerConfig:
         """Return the config with gains checked against ``n`` active joints."""
@@ -66,7 +74,11 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                             str(values['mode']), str(values['trigger']),
                             float(values['reference_timeout']),
                             float(values['state_timeout']), str(values['frame_id']),
-                            float(values['stamp_tolerance']))
+                            float(values['stamp_tolerance']), float(values['safe_ramp']),
+                            float(values['blend_time']),
+                            HoldConfig(float(values['hold_bandwidth']),
+                                       float(values['hold_damping_ratio'])),
+                            float(values['max_torque_step']))
 
 
 _G = HierarchicalConfig()
@@ -94,6 +106,21 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
         ParamSpec('stamp_tolerance', 0.5, 'refuse a joint_states whose stamp is further than '
                   'this from its arrival [s]', 1e-4, 3600.0, read_only=True),
         ParamSpec('frame_id', 'base_link', 'frame of tool_position', read_only=True),
+        ParamSpec('safe_ramp', 0.05, 'the safe state (no fresh reference, emergency stop) '
+                  'ramps from the last command to the full hold over this time [s]', 1e-3,
+                  10.0, read_only=True),
+        ParamSpec('blend_time', 0.5, 'shortest blend from the measured state onto the '
+                  'reference on re-entry into tracking [s]; longer when the offset needs '
+                  'it (its speed stays within half the velocity limit)', 1e-3, 60.0,
+                  read_only=True),
+        ParamSpec('hold_bandwidth', 50.0, "the safe hold's PD bandwidth w [rad/s]: Kp = m w^2, "
+                  'Kd = 2 zeta m w, m the inertia each joint feels; plus gravity', 1.0, 500.0,
+                  read_only=True),
+        ParamSpec('hold_damping_ratio', 1.0, "the safe hold's damping ratio zeta", 0.1, 10.0,
+                  read_only=True),
+        ParamSpec('max_torque_step', 0.02, 'largest change of the command from one to the '
+                  "next, as a fraction of each joint's effort limit (5 N on joint 1)", 1e-4,
+                  2.0, read_only=True),
     ),
     build=controller_config,
 )

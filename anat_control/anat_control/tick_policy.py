@@ -12,8 +12,13 @@ decision is taken in one place, :meth:`ControllerTickPolicy.decide`:
   the drive's command-loss reaction takes over;
 - a reference that covers the tick time (interpolated, or the newest point for up to
   ``reference_timeout`` beyond it): track it (:attr:`TickKind.TRACK`);
-- none: the safe hold (:attr:`TickKind.HOLD`), at rest on the newest reference position,
-  or where the robot is if there never was one; leaving the hold is the next TRACK;
+- none, or an emergency stop latched (:meth:`ControllerTickPolicy.emergency_stop`,
+  until :meth:`reset`): the safe state (:attr:`TickKind.HOLD`, with its ``reason``), at
+  the position measured on entry (the node's :class:`anat_control.safe_state.SafeState`
+  holds it against gravity);
+- re-entry into tracking (the first TRACK of the process, or after a HOLD or a lost
+  state) starts a :class:`anat_control.safe_state.ResumeBlend` from the measured state,
+  so the commanded reference joins the planned one without a jump;
 - lockstep: every state is answered at its own stamp, as soon as the reference covers
   that stamp (a pending state waits; a newer state replaces it).
 """
@@ -26,6 +31,7 @@ from enum import Enum
 import numpy as np
 
 from anat_control.reference_buffer import ReferenceBuffer, ReferencePoint
+from anat_control.safe_state import ResumeBlend
 
 
 class TickKind(Enum):
@@ -41,8 +47,10 @@ class Tick:
     """One decision at time ``t_ns`` [ns].
 
     For TRACK and HOLD: the measured state (``stamp_ns`` [ns], ``q`` [m, rad], ``v``
-    [m/s, rad/s]) and the reference to apply; ``entered_hold`` marks the first tick of a
-    hold. For NO_STATE the arrays are None.
+    [m/s, rad/s]) and the reference to apply (TRACK: blended on re-entry), with
+    ``planned`` the reference as planned (for the tracking error); ``entered_hold`` marks
+    the first tick of a hold, ``reason`` why it holds ('no_reference' or
+    'emergency_stop'). For NO_STATE the arrays are None.
     """
 
     kind: TickKind
@@ -52,6 +60,8 @@ class Tick:
     v: np.ndarray | None = None
     reference: ReferencePoint | None = None
     entered_hold: bool = False
+    planned: ReferencePoint | None = None
+    reason: str = ''
 
 
 class ControllerTickPolicy:
@@ -62,8 +72,9 @@ class ControllerTickPolicy:
     """
 
     def __init__(self, n: int, mode: str, state_timeout_ns: int,
-                 reference_timeout_ns: int, trigger: str = 'timer') -> None:
-        """Start with no state, no reference and nothing pending."""
+                 reference_timeout_ns: int, trigger: str = 'timer',
+                 blend: ResumeBlend | None = None) -> None:
+        """Start with no state, no reference and nothing pending; ``blend``: re-entry."""
         self.n = n
         self.lockstep = mode == 'lockstep'
         self.on_arrival = not self.lockstep and trigger == 'state'
@@ -73,6 +84,9 @@ class ControllerTickPolicy:
         self.arrival_ns = 0  # [ns] when the newest state arrived (lockstep: its stamp)
         self.pending_ns: int | None = None
         self.holding = False
+        self.tracking = False  # whether the last tick tracked (else: re-entry blends)
+        self.estopped = False
+        self.blend = blend
         self.hold_q = np.zeros(n)  # [m, rad] where the current hold rests; set on entry
 
     def set_timeouts(self, state_timeout_ns: int, reference_timeout_ns: int) -> None:
@@ -120,9 +134,18 @@ class ControllerTickPolicy:
         return self.decide(t_ns)
 
     # Decisions -------------------------------------------------------------------
+    def emergency_stop(self) -> None:
+        """Latch the safe state from the next tick on, until :meth:`reset`."""
+        self.estopped = True
+
+    def reset(self) -> None:
+        """Release an emergency stop; tracking resumes through a blend."""
+        self.estopped = False
+
     def on_timer(self, now_ns: int) -> Tick:
         """Realtime: the tick at ``now_ns``; NO_STATE when the state is missing or stale."""
         if self.stale(now_ns):
+            self.tracking = False
             return Tick(TickKind.NO_STATE, int(now_ns))
         return self.decide(now_ns)
 
@@ -131,19 +154,25 @@ class ControllerTickPolicy:
         if self.state is None:
             return Tick(TickKind.NO_STATE, int(t_ns))
         stamp_ns, q, v = self.state
-        reference = self.buffer.at(t_ns)
+        reference = None if self.estopped else self.buffer.at(t_ns)
         if reference is not None:
             self.holding = False
-            tick = Tick(TickKind.TRACK, int(t_ns), stamp_ns, q, v, reference)
+            command = reference
+            if self.blend is not None:
+                if not self.tracking:
+                    self.blend.start(t_ns, q, v, reference)
+                command = self.blend.apply(t_ns, reference)
+            self.tracking = True
+            tick = Tick(TickKind.TRACK, int(t_ns), stamp_ns, q, v, command, planned=reference)
         else:
             entered = not self.holding
+            self.tracking = False
             if entered:
                 self.holding = True
-                newest = self.buffer.newest_ns
-                last = self.buffer.at(newest) if newest is not None else None
-                self.hold_q = last.q.copy() if last is not None else q.copy()
+                self.hold_q = q.copy()
             zero = np.zeros(self.n)
-            tick = Tick(TickKind.HOLD, int(t_ns), stamp_ns, q, v,
-                        ReferencePoint(int(t_ns), self.hold_q, zero, zero), entered)
+            hold = ReferencePoint(int(t_ns), self.hold_q, zero, zero)
+            tick = Tick(TickKind.HOLD, int(t_ns), stamp_ns, q, v, hold, entered, hold,
+                        'emergency_stop' if self.estopped else 'no_reference')
         self.buffer.prune(t_ns)
         return tick

@@ -30,3 +30,13 @@
     stamp_tolerance: 0.5
     # frame of tool_position (read-only)
     frame_id: "base_link"
+    # the safe state (no fresh reference, emergency stop) ramps from the last command to the full hold over this time [s] (read-only)
+    safe_ramp: 0.05
+    # shortest blend from the measured state onto the reference on re-entry into tracking [s]; longer when the offset needs it (its speed stays within half the velocity limit) (read-only)
+    blend_time: 0.5
+    # the safe hold's PD bandwidth w [rad/s]: Kp = m w^2, Kd = 2 zeta m w, m the inertia each joint feels; plus gravity (read-only)
+    hold_bandwidth: 50.0
+    # the safe hold's damping ratio zeta (read-only)
+    hold_damping_ratio: 1.0
+    # largest change of the command from one to the next, as a fraction of each joint's effort limit (5 N on joint 1) (read-only)
+    max_torque_step: 0.02

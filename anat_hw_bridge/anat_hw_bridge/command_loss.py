@@ -11,22 +11,13 @@ microcontroller of the hardware bridge later), the ``on_command_loss`` parameter
 - ``zero``: zero torque. Joint 1 falls onto its lower stop; it is there so that a test
   can show why it is not the default.
 
-The PD gains follow from the inertia each joint feels at the hold position with the
-others free, m_i = 1 / (M^-1)_ii: Kp_i = m_i w^2 and Kd_i = 2 zeta m_i w for one
-bandwidth w [rad/s] and damping ratio zeta, so the same two numbers suit any number of
-modules. (With M_ii instead, the coupled distal modules would see up to 17 x the gain:
-unstable at a 1 ms period.) Pure (no rclpy, no clock).
+The hold is :class:`anat_description.hold.GravityHold` (its gains: see there), which
+the controller's safe state uses too. Pure (no rclpy, no clock).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import numpy as np
-import pinocchio as pin
-
 from anat_description.errors import ConfigError
-from anat_description.validation import require_positive
 
 #: The reactions, the default first.
 ON_COMMAND_LOSS = ('hold', 'brake', 'zero')
@@ -37,50 +28,3 @@ def check_reaction(name: str) -> str:
     if name not in ON_COMMAND_LOSS:
         raise ConfigError(f'on_command_loss = {name!r} must be one of {list(ON_COMMAND_LOSS)}')
     return name
-
-
-@dataclass(frozen=True)
-class HoldConfig:
-    """The local PD of the ``hold`` reaction."""
-
-    bandwidth: float = 50.0  # [rad/s] w of every joint
-    damping_ratio: float = 1.0  # zeta
-
-    def __post_init__(self) -> None:
-        """Check the fields; raise ConfigError naming field, value and rule."""
-        require_positive('hold_bandwidth', self.bandwidth)
-        require_positive('hold_damping_ratio', self.damping_ratio)
-
-
-class DriveHold:
-    """A PD at the hold position with a feed-forward, saturated at the effort limits.
-
-    ``model`` is the drive's idea of the robot (the nominal model, not the plant's true
-    masses: the PD takes up the difference).
-    """
-
-    def __init__(self, model: pin.Model, config: HoldConfig | None = None) -> None:
-        """Not engaged: :meth:`engage` sets the position to hold."""
-        self.model, self.data = model, model.createData()
-        self.config = config if config is not None else HoldConfig()
-        self.effort_limit = np.asarray(model.effortLimit, dtype=float)
-        n = int(model.nv)
-        self.q_hold = np.zeros(n)  # [m, rad]
-        self.feed_forward = np.zeros(n)  # [N, N.m]
-        self.kp = np.zeros(n)  # [N/m, N.m/rad]
-        self.kd = np.zeros(n)  # [N.s/m, N.m.s/rad]
-
-    def engage(self, q: np.ndarray, feed_forward: np.ndarray | None = None) -> None:
-        """Hold at ``q`` [m, rad]; feed-forward the gravity torque there, or the one given."""
-        self.q_hold = np.array(q, dtype=float)
-        self.feed_forward = (pin.computeGeneralizedGravity(self.model, self.data, self.q_hold)
-                             .copy() if feed_forward is None
-                             else np.array(feed_forward, dtype=float))
-        inertia = 1.0 / np.diag(pin.computeMinverse(self.model, self.data, self.q_hold))
-        w, zeta = self.config.bandwidth, self.config.damping_ratio
-        self.kp, self.kd = inertia * w * w, 2.0 * zeta * inertia * w
-
-    def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The hold torque [N, N.m] at the measured q [m, rad] and v [m/s, rad/s]."""
-        tau = self.feed_forward + self.kp * (self.q_hold - q) - self.kd * v
-        return np.clip(tau, -self.effort_limit, self.effort_limit)

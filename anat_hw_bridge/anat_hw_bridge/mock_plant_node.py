@@ -32,8 +32,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from anat_description.errors import InvalidInput
+from anat_description.hold import GravityHold
 from anat_description.validation import finite_array
-from anat_hw_bridge.command_loss import DriveHold
 from anat_hw_bridge.mock_plant_params import MOCK_PLANT_SPEC
 from anat_hw_bridge.plant import Plant, PlantState
 from anat_hw_bridge.plant_policy import (
@@ -76,8 +76,10 @@ class MockPlantNode(Node):
         self.watchdog = CommandWatchdog(int(self.config.command_timeout * 1e9),
                                         int(self.config.stamp_tolerance * 1e9))
         # The drive's reaction while no fresh command arrives; it holds from the start.
-        self.hold = DriveHold(self.anat.model, self.config.hold)
+        self.hold = GravityHold(self.anat.model, self.config.hold)
         self.hold.engage(self.state.q)
+        if self.config.mode == 'realtime' and self.config.on_command_loss == 'hold':
+            self.tau = self.hold.torque(self.state.q, self.state.v)  # what it applies
         self.answers = AnswerMonitor(self.config.period_ns)  # realtime: answered in time?
         self.stepper = LockstepStepper(self.config.period_ns,
                                        int(self.config.lockstep_timeout * 1e9))

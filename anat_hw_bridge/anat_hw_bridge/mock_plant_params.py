@@ -9,9 +9,10 @@ from typing import Any
 import numpy as np
 
 from anat_description.errors import ConfigError
+from anat_description.hold import HoldConfig
 from anat_description.model import AnatModel
 from anat_description.validation import finite_array, require_positive
-from anat_hw_bridge.command_loss import HoldConfig, check_reaction
+from anat_hw_bridge.command_loss import check_reaction
 from anat_hw_bridge.plant import PlantConfig
 from anat_ros_util.model_params import MODEL_PARAMS
 from anat_ros_util.params import NodeSpec, ParamSpec

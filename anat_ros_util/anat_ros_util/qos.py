@@ -1,7 +1,7 @@
 """QoS, one named decision per kind of topic.
 
-All are RELIABLE so that a default ``ros2 topic echo`` and ``ros2 bag record`` see them,
-and lockstep runs lose nothing.
+All are RELIABLE but the loop's state and command (STATE_QOS), so that a default
+``ros2 topic echo`` and ``ros2 bag record`` see them and lockstep runs lose nothing.
 """
 
 from __future__ import annotations
@@ -18,8 +18,15 @@ def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
 
 
 #: High-rate state and commands (joint_states, effort_command): only the newest sample
-#: matters to the loop; a short queue rides over scheduling hiccups.
-STATE_QOS = reliable_qos(10)
+#: matters to the loop, so they are BEST_EFFORT, as sensor data is: a lost sample is
+#: skipped, where a reliable stream would hold every later one back until the loss is
+#: repaired (seconds after a datagram is dropped on a loaded machine, so that stale
+#: states arrive late and in a burst). Lockstep recovers a lost one: the plant
+#: republishes its step while it waits. ``ros2 topic echo`` and ``ros2 bag record``
+#: adapt to a best-effort publisher.
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.BEST_EFFORT,
+                       durability=DurabilityPolicy.VOLATILE)
 #: Reference streams (workspace_reference, joint_reference): batches of future points,
 #: kept for late joiners (TRANSIENT_LOCAL, the last 1000 batches, about 10 s at the
 #: trajectory's 100 messages per second): a receiver that starts after the sender, or

@@ -1,0 +1,140 @@
+"""The controller's safe state, and its bumpless way back into tracking. Pure (no rclpy).
+
+- :class:`SafeState`: where the controller goes on a lost reference, an emergency stop
+  or a soft limit it cannot honour: a hold at the *measured* position on entry with
+  gravity compensation and joint damping (:class:`anat_description.hold.GravityHold`),
+  never zero torque. It is ramped in from the last commanded torque over ``ramp`` [s]:
+  per period the torque moves by at most (tau_last - tau_hold) x period / ramp, plus
+  the hold's own change.
+- :class:`ResumeBlend`: on re-entry into tracking (after a hold, an e-stop reset, a lost
+  state, or a restart of the controller while the reference kept moving) the reference
+  the law sees starts at the measured state and joins the planned one over a quintic
+  offset: o(t_r) = q_m - q_d(t_r), o'(t_r) = q_dot_m - q_dot_d(t_r),
+  o''(t_r) = -q_ddot_d(t_r) (the robot's acceleration is taken as 0: it was held), and
+  o, o', o'' are 0 at t_r + T. So the first commanded position, velocity and
+  acceleration are the robot's own, and the law's first torque is what holds it there:
+  no torque step. T is at least ``blend_time`` and long enough that the offset's own
+  velocity stays within half the joint's velocity limit (its peak is 15/8 |o| / T).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from anat_control.reference_buffer import ReferencePoint
+from anat_description.errors import ConfigError
+from anat_description.hold import GravityHold, HoldConfig
+from anat_description.validation import require_positive
+
+_NS = 1e-9
+
+
+def limit_step(tau: np.ndarray, last: np.ndarray | None, max_step: np.ndarray
+               ) -> np.ndarray:
+    """``tau`` [N, N.m] within ``max_step`` of the last command (none: unlimited).
+
+    The bound on the torque step from one command to the next, by construction: a
+    stall of the loop, a ramp that moved on meanwhile, or a damping term that meets a
+    moving robot cannot step the torque by more. Tracking itself stays far below it.
+    """
+    if last is None:
+        return tau
+    return np.minimum(np.maximum(tau, last - max_step), last + max_step)
+
+
+class SafeState:
+    """Hold at the measured position against gravity, ramped in from the last command."""
+
+    def __init__(self, model: pin.Model, hold: HoldConfig | None = None,
+                 ramp: float = 0.05) -> None:
+        """``ramp`` [s] > 0 is the time from the last command to the full hold."""
+        require_positive('safe_ramp', ramp)
+        self.hold = GravityHold(model, hold)
+        self.ramp_ns = int(ramp * 1e9)
+        self.entered_ns: int | None = None
+        self.tau_last = np.zeros(int(model.nv))
+
+    @property
+    def active(self) -> bool:
+        """Whether the safe state holds the robot now."""
+        return self.entered_ns is not None
+
+    def enter(self, t_ns: int, q: np.ndarray, tau_last: np.ndarray | None) -> None:
+        """Hold at ``q`` [m, rad] from ``t_ns``; ramp from ``tau_last`` [N, N.m].
+
+        ``tau_last`` None: this controller has commanded nothing yet (it just started, or
+        the state was lost), so the drive's own hold is what acts: no ramp, the safe hold
+        at once (a ramp from zero would drop joint 1).
+        """
+        self.hold.engage(q)
+        self.entered_ns = int(t_ns)
+        self.tau_last = (self.hold.torque(q, np.zeros_like(q)) if tau_last is None
+                         else np.array(tau_last, dtype=float))
+
+    def leave(self) -> None:
+        """Tracking again."""
+        self.entered_ns = None
+
+    def torque(self, t_ns: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The safe torque [N, N.m] at ``t_ns`` for the measured q, v (entered first)."""
+        if self.entered_ns is None:
+            raise ConfigError('SafeState.torque() before enter()')
+        s = min(1.0, max(0.0, (t_ns - self.entered_ns) / self.ramp_ns))
+        target = self.hold.torque(q, v)
+        return target if s >= 1.0 else (1.0 - s) * self.tau_last + s * target
+
+
+class ResumeBlend:
+    """A quintic offset from the measured state onto the reference, fading to zero."""
+
+    def __init__(self, velocity_limit: np.ndarray, blend_time: float = 0.5) -> None:
+        """``velocity_limit`` [m/s, rad/s] per joint; ``blend_time`` [s] the shortest T."""
+        require_positive('blend_time', blend_time)
+        self.velocity_limit = np.asarray(velocity_limit, dtype=float)
+        self.blend_time = float(blend_time)
+        self.start_ns: int | None = None
+        self.duration_ns = 0
+        self.o0 = self.o0_dot = self.o0_ddot = np.zeros(len(self.velocity_limit))
+
+    @property
+    def active(self) -> bool:
+        """Whether a blend is under way."""
+        return self.start_ns is not None
+
+    def start(self, t_ns: int, q: np.ndarray, v: np.ndarray, reference: ReferencePoint
+              ) -> None:
+        """Begin at ``t_ns`` from the measured q [m, rad], v [m/s, rad/s]."""
+        self.o0 = np.asarray(q, dtype=float) - reference.q
+        self.o0_dot = np.asarray(v, dtype=float) - reference.v
+        self.o0_ddot = -np.asarray(reference.a, dtype=float)
+        needed = float(np.max(3.75 * np.abs(self.o0) / self.velocity_limit, initial=0.0))
+        self.duration_ns = int(max(self.blend_time, needed) * 1e9)
+        self.start_ns = int(t_ns)
+
+    def apply(self, t_ns: int, reference: ReferencePoint) -> ReferencePoint:
+        """``reference`` plus the offset at ``t_ns``; the blend ends at t_r + T."""
+        if self.start_ns is None:
+            return reference
+        T = self.duration_ns * _NS
+        tau = (t_ns - self.start_ns) / self.duration_ns
+        if tau >= 1.0:
+            self.start_ns = None
+            return reference
+        tau = max(tau, 0.0)
+        t2, t3 = tau * tau, tau * tau * tau
+        h0 = 1.0 - 10.0 * t3 + 15.0 * t3 * tau - 6.0 * t3 * t2
+        h0_d = -30.0 * t2 + 60.0 * t3 - 30.0 * t2 * t2
+        h0_dd = -60.0 * tau + 180.0 * t2 - 120.0 * t3
+        h1 = tau - 6.0 * t3 + 8.0 * t3 * tau - 3.0 * t3 * t2
+        h1_d = 1.0 - 18.0 * t2 + 32.0 * t3 - 15.0 * t2 * t2
+        h1_dd = -36.0 * tau + 96.0 * t2 - 60.0 * t3
+        h2 = 0.5 * t2 - 1.5 * t3 + 1.5 * t3 * tau - 0.5 * t3 * t2
+        h2_d = tau - 4.5 * t2 + 6.0 * t3 - 2.5 * t2 * t2
+        h2_dd = 1.0 - 9.0 * tau + 18.0 * t2 - 10.0 * t3
+        o0, o0_dot, o0_ddot = self.o0, self.o0_dot, self.o0_ddot
+        return ReferencePoint(
+            reference.t_ns,
+            reference.q + o0 * h0 + (T * h1) * o0_dot + (T * T * h2) * o0_ddot,
+            reference.v + (h0_d / T) * o0 + h1_d * o0_dot + (T * h2_d) * o0_ddot,
+            reference.a + (h0_dd / (T * T)) * o0 + (h1_dd / T) * o0_dot + h2_dd * o0_ddot)

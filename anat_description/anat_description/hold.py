@@ -1,0 +1,70 @@
+"""A position hold with a gravity feed-forward: what holds the ANAT when nothing else does.
+
+tau = tau_ff + Kp (q_hold - q) - Kd q_dot, saturated at the URDF effort limits, where the
+feed-forward tau_ff is the model's gravity torque at q_hold (joint 1 carries about 63 N)
+or a torque given by the caller (a microcontroller that knows no model uses its last
+command). Used by the drive's command-loss reaction (``anat_hw_bridge.command_loss``)
+and by the controller's safe state (``anat_control.safe_state``).
+
+The PD gains follow from the inertia each joint feels at the hold position with the
+others free, m_i = 1 / (M^-1)_ii: Kp_i = m_i w^2 and Kd_i = 2 zeta m_i w for one
+bandwidth w [rad/s] and damping ratio zeta, so the same two numbers suit any number of
+modules. (With M_ii instead, the coupled distal modules would see up to 17 x the gain:
+unstable at a 1 ms period.) Pure (no rclpy, no clock).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from anat_description.validation import require_positive
+
+
+@dataclass(frozen=True)
+class HoldConfig:
+    """The local PD of the ``hold`` reaction."""
+
+    bandwidth: float = 50.0  # [rad/s] w of every joint
+    damping_ratio: float = 1.0  # zeta
+
+    def __post_init__(self) -> None:
+        """Check the fields; raise ConfigError naming field, value and rule."""
+        require_positive('hold_bandwidth', self.bandwidth)
+        require_positive('hold_damping_ratio', self.damping_ratio)
+
+
+class GravityHold:
+    """A PD at the hold position with a feed-forward, saturated at the effort limits.
+
+    ``model`` is the drive's idea of the robot (the nominal model, not the plant's true
+    masses: the PD takes up the difference).
+    """
+
+    def __init__(self, model: pin.Model, config: HoldConfig | None = None) -> None:
+        """Not engaged: :meth:`engage` sets the position to hold."""
+        self.model, self.data = model, model.createData()
+        self.config = config if config is not None else HoldConfig()
+        self.effort_limit = np.asarray(model.effortLimit, dtype=float)
+        n = int(model.nv)
+        self.q_hold = np.zeros(n)  # [m, rad]
+        self.feed_forward = np.zeros(n)  # [N, N.m]
+        self.kp = np.zeros(n)  # [N/m, N.m/rad]
+        self.kd = np.zeros(n)  # [N.s/m, N.m.s/rad]
+
+    def engage(self, q: np.ndarray, feed_forward: np.ndarray | None = None) -> None:
+        """Hold at ``q`` [m, rad]; feed-forward the gravity torque there, or the one given."""
+        self.q_hold = np.array(q, dtype=float)
+        self.feed_forward = (pin.computeGeneralizedGravity(self.model, self.data, self.q_hold)
+                             .copy() if feed_forward is None
+                             else np.array(feed_forward, dtype=float))
+        inertia = 1.0 / np.diag(pin.computeMinverse(self.model, self.data, self.q_hold))
+        w, zeta = self.config.bandwidth, self.config.damping_ratio
+        self.kp, self.kd = inertia * w * w, 2.0 * zeta * inertia * w
+
+    def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The hold torque [N, N.m] at the measured q [m, rad] and v [m/s, rad/s]."""
+        tau = self.feed_forward + self.kp * (self.q_hold - q) - self.kd * v
+        return np.clip(tau, -self.effort_limit, self.effort_limit)
