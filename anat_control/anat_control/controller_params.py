@@ -11,7 +11,7 @@ from anat_control.laws import LAWS
 from anat_description.errors import ConfigError
 from anat_description.hold import HoldConfig
 from anat_description.validation import require_positive
-from anat_ros_util.model_params import MODEL_PARAMS
+from anat_ros_util.model_params import MODEL_PARAMS, hold_from_values, hold_params
 from anat_ros_util.params import NodeSpec, ParamSpec
 
 #: realtime: the wall clock; lockstep: each joint_states message is answered at its stamp.
@@ -76,8 +76,7 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                             float(values['state_timeout']), str(values['frame_id']),
                             float(values['stamp_tolerance']), float(values['safe_ramp']),
                             float(values['blend_time']),
-                            HoldConfig(float(values['hold_bandwidth']),
-                                       float(values['hold_damping_ratio'])),
+                            hold_from_values(values),
                             float(values['max_torque_step']))
 
 
@@ -113,11 +112,7 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
                   'reference on re-entry into tracking [s]; longer when the offset needs '
                   'it (its speed stays within half the velocity limit)', 1e-3, 60.0,
                   read_only=True),
-        ParamSpec('hold_bandwidth', 50.0, "the safe hold's PD bandwidth w [rad/s]: Kp = m w^2, "
-                  'Kd = 2 zeta m w, m the inertia each joint feels; plus gravity', 1.0, 500.0,
-                  read_only=True),
-        ParamSpec('hold_damping_ratio', 1.0, "the safe hold's damping ratio zeta", 0.1, 10.0,
-                  read_only=True),
+        *hold_params("the safe hold's"),
         ParamSpec('max_torque_step', 0.02, 'largest change of the command from one to the '
                   "next, as a fraction of each joint's effort limit (5 N on joint 1)", 1e-4,
                   2.0, read_only=True),

@@ -36,7 +36,7 @@
     blend_time: 0.5
     # the safe hold's PD bandwidth w [rad/s]: Kp = m w^2, Kd = 2 zeta m w, m the inertia each joint feels; plus gravity (read-only)
     hold_bandwidth: 50.0
-    # the safe hold's damping ratio zeta (read-only)
+    # the safe hold's PD damping ratio zeta (read-only)
     hold_damping_ratio: 1.0
     # largest change of the command from one to the next, as a fraction of each joint's effort limit (5 N on joint 1) (read-only)
     max_torque_step: 0.02

@@ -14,7 +14,7 @@ from anat_description.model import AnatModel
 from anat_description.validation import finite_array, require_positive
 from anat_hw_bridge.command_loss import check_reaction
 from anat_hw_bridge.plant import PlantConfig
-from anat_ros_util.model_params import MODEL_PARAMS
+from anat_ros_util.model_params import MODEL_PARAMS, hold_from_values, hold_params
 from anat_ros_util.params import NodeSpec, ParamSpec
 
 #: realtime: integrates on the wall clock; lockstep: owns the time, publishes /clock.
@@ -83,8 +83,7 @@ def mock_plant_config(values: Mapping[str, Any]) -> MockPlantConfig:
                            float(values['lockstep_timeout']), plant,
                            None if initial == [0.0] else tuple(initial), int(values['seed']),
                            str(values['on_command_loss']),
-                           HoldConfig(float(values['hold_bandwidth']),
-                                      float(values['hold_damping_ratio'])),
+                           hold_from_values(values),
                            float(values['stamp_tolerance']))
 
 
@@ -120,11 +119,7 @@ MOCK_PLANT_SPEC: NodeSpec[MockPlantConfig] = NodeSpec(
                   "command arrives: 'hold' (PD at the last measured position + gravity), "
                   "'brake' (ideal brake: the state frozen) or 'zero' (zero torque: joint 1 "
                   'falls)', read_only=True),
-        ParamSpec('hold_bandwidth', 50.0, "the 'hold' PD's bandwidth w [rad/s]: Kp = m w^2, "
-                  'Kd = 2 zeta m w, m the inertia each joint feels', 1.0, 500.0,
-                  read_only=True),
-        ParamSpec('hold_damping_ratio', 1.0, "the 'hold' PD's damping ratio zeta", 0.1, 10.0,
-                  read_only=True),
+        *hold_params("the 'hold' reaction's"),
         ParamSpec('lockstep_timeout', 2.0, 'lockstep: report a wait for a command longer '
                   'than this [s, wall]', 0.01, 3600.0, read_only=True),
     ),

@@ -36,9 +36,9 @@
     stamp_tolerance: 0.5
     # realtime: the drive's reaction while no fresh command arrives: 'hold' (PD at the last measured position + gravity), 'brake' (ideal brake: the state frozen) or 'zero' (zero torque: joint 1 falls) (read-only)
     on_command_loss: "hold"
-    # the 'hold' PD's bandwidth w [rad/s]: Kp = m w^2, Kd = 2 zeta m w, m the inertia each joint feels (read-only)
+    # the 'hold' reaction's PD bandwidth w [rad/s]: Kp = m w^2, Kd = 2 zeta m w, m the inertia each joint feels; plus gravity (read-only)
     hold_bandwidth: 50.0
-    # the 'hold' PD's damping ratio zeta (read-only)
+    # the 'hold' reaction's PD damping ratio zeta (read-only)
     hold_damping_ratio: 1.0
     # lockstep: report a wait for a command longer than this [s, wall] (read-only)
     lockstep_timeout: 2.0
