@@ -8,7 +8,7 @@ import pytest
 from anat_description.errors import ConfigError
 from anat_description.hold import GravityHold, HoldConfig
 from anat_description.model import load_model
-from anat_hw_bridge.command_loss import check_reaction
+from anat_hw_bridge.command_loss import check_reaction, hold_over
 from anat_hw_bridge.plant import Plant, PlantConfig, PlantState
 
 DT = 1e-3  # [s]
@@ -80,3 +80,26 @@ def test_bad_reaction_and_gains_are_refused():
         HoldConfig(bandwidth=0.0)
     with pytest.raises(ConfigError, match='hold_damping_ratio'):
         HoldConfig(damping_ratio=-1.0)
+
+
+def test_hold_over_a_stalled_tick_stays_stable():
+    """A 0.5 s stall of the host's tick: the drive's PD still carries joint 1.
+
+    Run once a millisecond over the gap it holds; the same PD held over each 100 ms
+    would not.
+    """
+    anat = load_model()
+    plant = Plant(anat.model)
+    hold = GravityHold(anat.model)
+    start = moving_state(anat)
+    hold.engage(start.q)
+
+    def measure(state):
+        return state.q, state.v
+
+    state, tau = hold_over(plant, hold, start, 500_000_000, 1_000_000, measure)
+    assert abs(state.q[0] - start.q[0]) < 1e-3 and np.all(np.isfinite(tau))
+    held = start
+    for _ in range(5):  # five ticks of 100 ms each, the PD held over each
+        held = plant.step(held, hold.torque(held.q, held.v), 0.1)
+    assert abs(held.q[0] - start.q[0]) > 1e-2 or np.abs(held.v).max() > 1.0

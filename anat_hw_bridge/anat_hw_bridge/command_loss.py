@@ -17,7 +17,13 @@ the controller's safe state uses too. Pure (no rclpy, no clock).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
+import numpy as np
+
 from anat_description.errors import ConfigError
+from anat_description.hold import GravityHold
+from anat_hw_bridge.plant import Plant, PlantState
 
 #: The reactions, the default first.
 ON_COMMAND_LOSS = ('hold', 'brake', 'zero')
@@ -28,3 +34,27 @@ def check_reaction(name: str) -> str:
     if name not in ON_COMMAND_LOSS:
         raise ConfigError(f'on_command_loss = {name!r} must be one of {list(ON_COMMAND_LOSS)}')
     return name
+
+
+def hold_over(plant: Plant, hold: GravityHold, state: PlantState, dt_ns: int,
+              period_ns: int, measure: Callable[[PlantState], tuple[np.ndarray, np.ndarray]],
+              first: tuple[np.ndarray, np.ndarray] | None = None
+              ) -> tuple[PlantState, np.ndarray]:
+    """The ``hold`` reaction over ``dt_ns`` [ns]: the new state and the last torque.
+
+    The drive's PD runs at its own rate whatever its host's tick does: over a long gap
+    (a stalled tick) it is evaluated once per ``period_ns`` on ``measure(state)`` (the
+    encoders), ``first`` being the reading at the start if it is known. A PD held over
+    the whole gap would be unstable (w dt >> 1).
+    """
+    q, v = first if first is not None else measure(state)
+    tau = hold.torque(q, v)
+    remaining = int(dt_ns)
+    while remaining > 0:
+        h_ns = min(remaining, int(period_ns))
+        tau = hold.torque(q, v)
+        state = plant.step(state, tau, h_ns * 1e-9)
+        remaining -= h_ns
+        if remaining > 0:
+            q, v = measure(state)
+    return state, tau

@@ -34,6 +34,7 @@ from sensor_msgs.msg import JointState
 from anat_description.errors import InvalidInput
 from anat_description.hold import GravityHold
 from anat_description.validation import finite_array
+from anat_hw_bridge.command_loss import hold_over
 from anat_hw_bridge.mock_plant_params import MOCK_PLANT_SPEC
 from anat_hw_bridge.plant import Plant, PlantState
 from anat_hw_bridge.plant_policy import (
@@ -207,9 +208,13 @@ class MockPlantNode(Node):
             self.tau = np.zeros(self.anat.nq)
             self.state = PlantState(self.state.q, np.zeros(self.anat.nq))
             return
-        q, v = self._measurement()
-        self.tau = self.hold.torque(q, v) if reaction == 'hold' else np.zeros(self.anat.nq)
-        self.state = self.plant.step(self.state, self.tau, dt_ns * 1e-9)
+        if reaction == 'zero':
+            self.tau = np.zeros(self.anat.nq)
+            self.state = self.plant.step(self.state, self.tau, dt_ns * 1e-9)
+            return
+        self.state, self.tau = hold_over(
+            self.plant, self.hold, self.state, dt_ns, self.config.period_ns,
+            lambda state: self.plant.measure(state, self.rng), self._measurement())
 
     def _publish_state(self, t_ns: int) -> None:
         if self.clock_pub is not None:
