@@ -209,6 +209,27 @@ def estop(on: bool) -> None:
     node.destroy_node()
 
 
+def estop_topic() -> None:
+    """Publish emergency_stop true until the controller says it is latched.
+
+    Default QoS, as ``ros2 topic pub``; prints what emergency_stop_active said.
+    """
+    from std_msgs.msg import Bool
+
+    node = Node('anat_test_estop_topic')
+    publisher = node.create_publisher(Bool, 'emergency_stop', 10)
+    seen: list[bool] = []
+    node.create_subscription(Bool, 'anat_controller/emergency_stop_active',
+                             lambda m: seen.append(bool(m.data)),
+                             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and not (seen and seen[-1]):
+        publisher.publish(Bool(data=True))
+        rclpy.spin_once(node, timeout_sec=0.2)
+    print(json.dumps({'seen': seen}))
+    node.destroy_node()
+
+
 def follow(out: str) -> None:
     """Write each true state, command and diagnostics status as a JSON line, flushed.
 
@@ -260,6 +281,8 @@ def main() -> None:
             inject(float(sys.argv[2]), sys.argv[3])
         elif command == 'estop':
             estop(sys.argv[2] == 'true')
+        elif command == 'estop_topic':
+            estop_topic()
         elif command == 'follow':
             follow(sys.argv[2])
         else:

@@ -529,3 +529,20 @@ def test_controller_refuses_bad_reference_points_and_stays_safe(tmp_path):
     assert data['efforts'], 'the controller commanded nothing'
     for effort in data['efforts']:
         assert np.all(np.isfinite(effort)) and np.all(np.abs(effort) <= limits + 1e-9)
+
+
+def test_emergency_stop_topic_latches_from_a_plain_publisher(tmp_path):
+    """A plain publisher of emergency_stop (reliable, volatile) latches the e-stop.
+
+    As `ros2 topic pub emergency_stop std_msgs/Bool "data: true"` would: the
+    controller's latched emergency_stop_active turns true.
+    """
+    domain = new_domain_id()
+    with started(node_args('anat_control.controller_node'), domain,
+                 tmp_path / 'controller.log'):
+        result = probe(domain, 'estop_topic')
+    assert result.returncode == 0, result.stderr
+    seen = json.loads(result.stdout.strip().splitlines()[-1])['seen']
+    assert seen and seen[0] is False and seen[-1] is True, seen
+    assert 'EMERGENCY STOP from the emergency_stop topic' in (
+        tmp_path / 'controller.log').read_text()

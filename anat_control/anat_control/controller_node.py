@@ -44,7 +44,7 @@ from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
-from anat_ros_util.qos import LATCHED_QOS, RECORD_QOS, REFERENCE_QOS, STATE_QOS
+from anat_ros_util.qos import EVENT_QOS, LATCHED_QOS, RECORD_QOS, REFERENCE_QOS, STATE_QOS
 from anat_ros_util.stamps import NS_PER_S, set_stamp, stamp_refusal, steady_ns
 
 
@@ -98,7 +98,10 @@ class ControllerNode(Node):
         # latches, false is the explicit reset); the state is published latched.
         self.estop_pub = self.create_publisher(Bool, '~/emergency_stop_active', LATCHED_QOS)
         self.estop_pub.publish(Bool(data=False))
-        self.create_subscription(Bool, 'emergency_stop', self._on_estop_topic, LATCHED_QOS)
+        # Reliable and volatile: it hears every reliable publisher, latched or not (a
+        # `ros2 topic pub`, a button node); a transient-local reader would not hear a
+        # volatile one.
+        self.create_subscription(Bool, 'emergency_stop', self._on_estop_topic, EVENT_QOS)
         self.create_service(SetBool, '~/emergency_stop', self._on_estop_service)
         if self.config.mode == 'realtime':
             self.create_timer(1.0 / self.config.rate, self._on_timer)

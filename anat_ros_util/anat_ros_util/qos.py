@@ -42,5 +42,8 @@ REFERENCE_QOS = reliable_qos(1000, latched=True)
 RECORD_QOS = reliable_qos(10000, latched=True)
 #: Latched data (workspace_path): late joiners such as RViz still get the last message.
 LATCHED_QOS = reliable_qos(1, latched=True)
+#: Commands to a node (emergency_stop): reliable and volatile, so that every reliable
+#: publisher is heard, latched or not.
+EVENT_QOS = reliable_qos(10)
 #: /diagnostics, as diagnostic_aggregator expects.
 DIAGNOSTICS_QOS = reliable_qos(10)
