@@ -357,9 +357,13 @@ def check_effort_command(messages: list[dict], states: list[dict]) -> None:
         assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= limits)
         matched += ns(msg['header']['stamp']) in state_stamps
     assert matched > 0
-    # At rest on the reference the command carries the weight: tau_1 = m g.
+    # At rest on the reference (the 0.5 s start hold) the command carries the weight:
+    # tau_1 = m g. The probe, a best-effort reader of a 1 kHz stream, may have dropped
+    # some of the hold's commands, but the motion waited for it, so it saw some.
     weight = 9.81 * sum(i.mass for i in load_model().model.inertias)
-    assert messages[0]['effort'][0] == pytest.approx(weight, rel=1e-3)
+    hold = [m for m in messages if ns(m['header']['stamp']) < 500_000_000]
+    assert hold, 'the probe saw none of the start hold'
+    assert all(m['effort'][0] == pytest.approx(weight, rel=1e-3) for m in hold)
 
 
 def check_tool_position(messages: list[dict]) -> None:
