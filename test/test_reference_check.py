@@ -7,7 +7,7 @@ import pytest
 
 from anat_control.reference_check import KINDS, JointLimits, screen_points
 from anat_description.model import load_model
-from anat_ros_util.diagnostics import KindThrottle
+from anat_ros_util.throttle import KindThrottle
 
 NAMES = ('joint1', 'joint2', 'joint3', 'joint4', 'joint5')
 

@@ -206,6 +206,7 @@ def test_state_freshness_is_its_arrival_not_its_stamp():
     p.on_state(100_000 * MS, np.zeros(2), np.zeros(2), now_ns=1 * MS)
     assert p.on_timer(6 * MS).kind is TickKind.TRACK  # fresh: arrived 5 ms ago
     assert p.on_timer(6 * MS + 1).kind is TickKind.NO_STATE
+    assert not p.tracking and p.lost(7 * MS)  # the next TRACK re-enters by a blend
     p = policy('lockstep')  # lockstep: the stamp is the simulation's time
     state(p, 500 * MS)
     assert p.arrival_ns == 500 * MS

@@ -36,17 +36,6 @@ STEP_BOUND = 0.02
 EFFORT_LIMIT = load_model().model.effortLimit
 
 
-@pytest.fixture(autouse=True)
-def udp_transport(monkeypatch):
-    """Every process of these tests talks over UDPv4 on loopback, not shared memory.
-
-    After several kill -9 in a row, a restarted node on Fast DDS's shared-memory
-    transport sometimes never received joint_states (1 run in about 4 here: it said
-    'waiting for joint_states' for 90 s); over UDPv4 it always did. README says so.
-    """
-    monkeypatch.setenv('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
-
-
 def graph_files(tmp_path: Path, reaction: str) -> list[str]:
     """The ROS arguments of every node: a long run of short laps, the plant's reaction."""
     laps = tmp_path / 'laps.yaml'

@@ -39,13 +39,14 @@ from anat_control.reference_check import JointLimits, screen_points
 from anat_control.safe_state import ResumeBlend, SafeState, limit_step
 from anat_control.tick_policy import ControllerTickPolicy, Tick, TickKind
 from anat_description.errors import InvalidInput
-from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, KindThrottle
+from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import EVENT_QOS, LATCHED_QOS, RECORD_QOS, REFERENCE_QOS, STATE_QOS
 from anat_ros_util.stamps import NS_PER_S, set_stamp, stamp_refusal, steady_ns
+from anat_ros_util.throttle import KindThrottle
 
 
 class ControllerNode(Node):
@@ -206,10 +207,9 @@ class ControllerNode(Node):
     def _on_timer(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         if self.policy.on_arrival:  # the states tick; this only counts their absence
-            if self.policy.stale(now_ns):
+            if self.policy.lost(now_ns):
                 self.counts['no_state'] += 1
                 self.last_tau = None
-                self.policy.tracking = False  # a state after the gap re-enters by a blend
             return
         self._count_or_command(self.policy.on_timer(now_ns))
 

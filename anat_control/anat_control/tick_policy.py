@@ -113,6 +113,17 @@ class ControllerTickPolicy:
             return self.on_timer(now_ns)
         return None
 
+    def lost(self, now_ns: int) -> bool:
+        """Realtime: whether the state is missing or stale at ``now_ns``.
+
+        If so, the next TRACK re-enters through a blend (the robot moved on its own
+        meanwhile).
+        """
+        if self.stale(now_ns):
+            self.tracking = False
+            return True
+        return False
+
     def stale(self, now_ns: int) -> bool:
         """Whether at ``now_ns`` there is no state, or none arrived within ``state_timeout``."""
         return self.state is None or now_ns - self.arrival_ns > self.state_timeout_ns
@@ -144,8 +155,7 @@ class ControllerTickPolicy:
 
     def on_timer(self, now_ns: int) -> Tick:
         """Realtime: the tick at ``now_ns``; NO_STATE when the state is missing or stale."""
-        if self.stale(now_ns):
-            self.tracking = False
+        if self.lost(now_ns):
             return Tick(TickKind.NO_STATE, int(now_ns))
         return self.decide(now_ns)
 
