@@ -6,7 +6,9 @@ localhost-only DDS with their own domain id, in the processes of ``--layout``
 reference pipeline in another), runs N laps,
 records the tracking from the topics, prints the error table next to the paper's
 0.075 rad, writes ``metrics.json`` and stops every process it started. A process that
-dies makes the command exit non-zero with its name and the tail of its log.
+dies makes the command exit non-zero with its name and the tail of its log. A
+trajectory the IK refuses before motion (beyond a joint's limits) ends the command with
+exit code 3 and the IK's reason (joint, limit, time).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from typing import Any
 import numpy as np
 import rclpy
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path as PathMsg
 from rclpy.duration import Duration
@@ -121,6 +123,8 @@ class Recorder(Node):
                                      self._on_joint_reference, DEEP_LATCHED_QOS)
         self.create_subscription(PathMsg, 'workspace_path', self._on_path, LATCHED_QOS)
         self.plant_name = f"{namespace.rstrip('/')}/anat_mock_plant"
+        self.ik_name = f"{namespace.rstrip('/')}/anat_ik"
+        self.ik_failure: str | None = None  # the IK's ERROR: a refused or stopped motion
         self.plant_status: dict[str, str] = {}  # the plant's newest diagnostics values
         self.plant_reports = 0
         # It takes 2 kHz of records: on the faster executor it costs the machine, whose
@@ -135,6 +139,9 @@ class Recorder(Node):
             if status.name == self.plant_name:
                 self.plant_status = {kv.key: kv.value for kv in status.values}
                 self.plant_reports += 1
+            elif (status.name == self.ik_name and status.level == DiagnosticStatus.ERROR
+                  and self.ik_failure is None):
+                self.ik_failure = status.message
 
     def loop_figures(self) -> dict[str, float]:
         """Realtime: the plant's figures of the loop (periods answered on time, latency)."""
@@ -419,6 +426,10 @@ def run(args: argparse.Namespace) -> int:
                    for name, used in processes.cpu_seconds().items()} if wall > 0 else {}
             if failure is None and not lockstep:
                 _await_plant_report(recorder)
+        if recorder.ik_failure is not None:
+            print(f'anat_experiment: the IK stopped the motion: {recorder.ik_failure}',
+                  file=sys.stderr)
+            return 3
         if failure is not None:
             print(f'anat_experiment: {failure}', file=sys.stderr)
             return 1
@@ -510,6 +521,8 @@ def _record(recorder: Recorder, processes: Processes, timeout: float | None,
         failure = _death(processes)
         if failure is not None:
             return failure
+        if recorder.ik_failure is not None:
+            return 'the IK stopped'
         if time.monotonic() > deadline:
             return f'the run did not finish within {limit:g} s'
         recorder.spinner.spin_once(timeout_sec=0.05)

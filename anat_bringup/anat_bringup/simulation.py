@@ -31,10 +31,13 @@ from anat_bringup.graph import (
 from anat_bringup.metrics import ErrorAccumulator, Metrics, format_table
 from anat_control.hierarchical import HierarchicalConfig
 from anat_control.ik import ClikIntegrator, IkConfig
+from anat_control.ik_params import PlanCheckConfig
 from anat_control.laws import TorqueOutput, make_law
+from anat_control.plan_check import PlanChecker, PlanLimits
 from anat_control.reference_buffer import ReferencePoint
 from anat_control.safe_state import ResumeBlend, limit_step
-from anat_description.errors import AnatError
+from anat_control.soft_limits import SoftLimitConfig, SoftLimits
+from anat_description.errors import AnatError, InfeasibleTrajectory
 from anat_description.model import AnatModel
 from anat_description.validation import require_positive
 from anat_hw_bridge.plant import Plant, PlantConfig, PlantState
@@ -61,6 +64,9 @@ class SimulationConfig:
     check_reach: bool = True  # refuse a rectangle outside the model's workspace
     blend_time: float = 0.5  # [s] the controller's entry blend, from the measured state
     max_torque_step: float = 0.02  # the controller's command step bound, x effort limit
+    soft_limits: SoftLimitConfig = field(default_factory=SoftLimitConfig)  # the controller's
+    plan: PlanCheckConfig = field(default_factory=PlanCheckConfig)  # the IK's check
+    plan_rate: float = 100.0  # [Hz] the trajectory's workspace_plan points per second
 
     def __post_init__(self) -> None:
         """Check the rate; the parts validate themselves."""
@@ -79,7 +85,9 @@ def simulation_config(plan: GraphPlan) -> SimulationConfig:
                             seed=plant.seed, q_start=plan.q_start,
                             check_reach=plan.config(TRAJECTORY).check_reach,
                             blend_time=controller.blend_time,
-                            max_torque_step=controller.max_torque_step)
+                            max_torque_step=controller.max_torque_step,
+                            soft_limits=controller.soft_limits, plan=ik.plan,
+                            plan_rate=plan.config(TRAJECTORY).stream.plan_rate)
 
 
 @dataclass(frozen=True)
@@ -122,11 +130,14 @@ def run_offline(anat: AnatModel, config: SimulationConfig | None = None
         q_start = np.asarray(cfg.q_start, dtype=float)
     state = PlantState(q_start.copy(), np.zeros(anat.nq))
     q_m, v_m = plant.measure(state, rng)
+    if cfg.plan.require_plan:
+        check_plan(anat, cfg, rectangle, q_m)
     ref = ik.start(sample.x, sample.x_dot, sample.x_ddot, q_seed=q_m)
     # The controller enters tracking from the measured state, as the node does.
     blend = ResumeBlend(np.asarray(anat.model.velocityLimit), cfg.blend_time)
     blend.start(0, q_m, v_m, ReferencePoint(0, ref.q, ref.v, ref.a))
     max_step = cfg.max_torque_step * np.asarray(anat.model.effortLimit)
+    soft = SoftLimits(anat.model, cfg.soft_limits)
     last_tau: np.ndarray | None = None
     errors = ErrorAccumulator(anat.joint_names)
     n = anat.nq
@@ -143,7 +154,7 @@ def run_offline(anat: AnatModel, config: SimulationConfig | None = None
             q_m, v_m = plant.measure(state, rng)
         law_ref = blend.apply(t_ns, ReferencePoint(t_ns, ref.q, ref.v, ref.a))
         command = output.compute(q_m, v_m, law_ref.q, law_ref.v, law_ref.a)
-        tau = last_tau = limit_step(command.tau, last_tau, max_step)
+        tau = last_tau = limit_step(soft.apply(q_m, v_m, command.tau)[0], last_tau, max_step)
         x_m = anat.tool_position(fk_data, q_m)
         x = anat.tool_position(fk_data, state.q)
         errors.add_joint(ref.q - q_m)
@@ -160,6 +171,26 @@ def run_offline(anat: AnatModel, config: SimulationConfig | None = None
                              duration_s=end_ns * 1e-9)
     return metrics, Trace(times, rows['q'], rows['q_d'], rows['tau'], rows['x'],
                           rows['x_d'], task_error)
+
+
+def check_plan(anat: AnatModel, cfg: SimulationConfig, rectangle: Rectangle,
+               q_seed: np.ndarray) -> None:
+    """Check the motion as the IK node does (its plan at ``plan_rate``, from ``q_seed``).
+
+    Raises InfeasibleTrajectory with the reason (joint, limit, time).
+    """
+    plan = cfg.plan
+    step_ns = int(round(1e9 / cfg.plan_rate))
+    end_ns = int(round(rectangle.t_end * 1e9))
+    times = [t * 1e-9 for t in range(0, end_ns, step_ns)] + [end_ns * 1e-9]
+    samples = [(s.x, s.x_dot, s.x_ddot) for s in map(rectangle.sample, times)]
+    accelerations = plan.acceleration_limits or tuple(anat.acceleration_limits().tolist())
+    limits = PlanLimits.of(anat, accelerations, plan.headroom, plan.position_margin,
+                           plan.task_tolerance)
+    verdict = PlanChecker(anat, ClikIntegrator(anat, cfg.ik), limits).check(
+        times, samples, q_seed, cfg.ik_max_step)
+    if not verdict.ok:
+        raise InfeasibleTrajectory(verdict.reason())
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -8,6 +8,8 @@
     python ros_probe.py estop true|false          # call the controller's e-stop service
     python ros_probe.py follow OUT.jsonl          # the plant's true state and the
                                                   # diagnostics, a line each, until stopped
+    python ros_probe.py battery OUT.json          # every bad input of BATTERY in turn;
+                                                  # the counters and efforts around each
 
 Every topic is subscribed with rclpy's default profile (reliable, volatile, depth 10),
 as ``ros2 topic echo`` does, except workspace_path, which is latched: there the probe
@@ -233,26 +235,38 @@ def estop_topic() -> None:
 def follow(out: str) -> None:
     """Write each true state, command and diagnostics status as a JSON line, flushed.
 
-    Every line carries ``t``, the arrival on CLOCK_MONOTONIC, which every process of
+    Every line carries ``t``, when this probe's callback ran, and ``rx``, when its
+    middleware received the message, both on CLOCK_MONOTONIC, which every process of
     the machine shares, so a test can line the samples up with what it did and when.
     """
     node = Node('anat_test_follower')
     with open(out, 'w', encoding='utf-8') as f:
-        def on_state(msg: JointState) -> None:
-            f.write(json.dumps({'t': time.monotonic(), 'q': list(msg.position),
-                                'v': list(msg.velocity), 'e': list(msg.effort)}) + '\n')
+        def received(info: dict[str, Any]) -> float:
+            """When the middleware received it, on CLOCK_MONOTONIC.
+
+            A stall of this probe's executor (they come right after a peer dies) does
+            not move it.
+            """
+            return info['received_timestamp'] * 1e-9 - time.time() + time.monotonic()
+
+        def on_state(msg: JointState, info: dict[str, Any]) -> None:
+            f.write(json.dumps({'t': time.monotonic(), 'rx': received(info),
+                                'q': list(msg.position), 'v': list(msg.velocity),
+                                'e': list(msg.effort)}) + '\n')
             f.flush()
 
-        def on_diagnostics(msg: DiagnosticArray) -> None:
+        def on_diagnostics(msg: DiagnosticArray, info: dict[str, Any]) -> None:
             for status in msg.status:
-                f.write(json.dumps({'t': time.monotonic(), 'name': status.name,
+                f.write(json.dumps({'t': time.monotonic(), 'rx': received(info),
+                                    'name': status.name,
                                     'level': int.from_bytes(status.level, 'little')
                                     if isinstance(status.level, bytes) else int(status.level),
                                     'message': status.message}) + '\n')
             f.flush()
 
-        def on_command(msg: JointState) -> None:
-            f.write(json.dumps({'t': time.monotonic(), 'c': list(msg.effort)}) + '\n')
+        def on_command(msg: JointState, info: dict[str, Any]) -> None:
+            f.write(json.dumps({'t': time.monotonic(), 'rx': received(info),
+                                'c': list(msg.effort)}) + '\n')
             f.flush()
 
         node.create_subscription(JointState, 'anat_mock_plant/true_joint_states', on_state,
@@ -264,6 +278,226 @@ def follow(out: str) -> None:
             rclpy.spin(node)
         except KeyboardInterrupt:
             pass
+
+
+def _names() -> list[str]:
+    return ['joint1', 'joint2', 'joint3', 'joint4', 'joint5']
+
+
+def _state(now_ns: int, names: list[str] | None = None, q: list[float] | None = None,
+           v: list[float] | None = None, e: list[float] | None = None,
+           stamp_offset_s: float = 0.0, zero_stamp: bool = False) -> JointState:
+    """A JointState (joint_states or effort_command) with the given fields."""
+    msg = JointState(name=_names() if names is None else names)
+    msg.header.frame_id = 'anat_test_battery'  # told apart from the controller's commands
+    t_ns = 0 if zero_stamp else now_ns + int(stamp_offset_s * 1e9)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(max(t_ns, 0), 1_000_000_000)
+    msg.position = [0.25, 0.3, -0.3, -0.3, -0.3] if q is None else q
+    msg.velocity = [0.0] * 5 if v is None else v
+    msg.effort = [] if e is None else e
+    return msg
+
+
+def _reference(now_ns: int, names: list[str] | None = None, q: list[float] | None = None,
+               v: list[float] | None = None, a: list[float] | None = None,
+               t: float = 0.2) -> JointTrajectory:
+    """A joint_reference message with one point ``t`` s after its stamp."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    msg = JointTrajectory(joint_names=_names() if names is None else names)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+    sec = int(t // 1)
+    msg.points.append(JointTrajectoryPoint(
+        positions=[0.25, 0.3, -0.3, -0.3, -0.3] if q is None else q,
+        velocities=[] if v is None else v, accelerations=[] if a is None else a,
+        time_from_start=Duration(sec=sec, nanosec=int(round((t - sec) * 1e9)))))
+    return msg
+
+
+def _workspace(now_ns: int, x: tuple[float, float, float], velocity: bool = True
+               ) -> MultiDOFJointTrajectory:
+    """A workspace_reference message with one point (NaN allowed), 0.2 s ahead."""
+    from builtin_interfaces.msg import Duration
+    from geometry_msgs.msg import Transform, Twist, Vector3
+    from trajectory_msgs.msg import MultiDOFJointTrajectoryPoint
+
+    msg = MultiDOFJointTrajectory(joint_names=['tool'])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+    msg.points.append(MultiDOFJointTrajectoryPoint(
+        transforms=[Transform(translation=Vector3(x=x[0], y=x[1], z=x[2]))],
+        velocities=[Twist()] if velocity else [], accelerations=[Twist()],
+        time_from_start=Duration(sec=0, nanosec=200_000_000)))
+    return msg
+
+
+NAN, INF = float('nan'), float('inf')
+TWICE = ['joint1', 'joint1', 'joint3', 'joint4', 'joint5']
+UNKNOWN = ['joint1', 'joint2', 'joint3', 'joint4', 'jointX']
+MISSING = ['joint1', 'joint2', 'joint3', 'joint4']
+#: (case, topic, node whose counter must grow, counter, message factory of now [ns]).
+BATTERY: list[tuple[str, str, str, str, Any]] = [
+    ('state_nan_position', 'joint_states', 'anat_controller', 'refused_non_finite',
+     lambda n: _state(n, q=[NAN, 0.3, -0.3, -0.3, -0.3])),
+    ('state_inf_velocity', 'joint_states', 'anat_controller', 'refused_non_finite',
+     lambda n: _state(n, v=[0.0, INF, 0.0, 0.0, 0.0])),
+    ('state_name_twice', 'joint_states', 'anat_controller', 'refused_names',
+     lambda n: _state(n, names=TWICE)),
+    ('state_unknown_name', 'joint_states', 'anat_controller', 'refused_names',
+     lambda n: _state(n, names=UNKNOWN)),
+    ('state_missing_joint', 'joint_states', 'anat_controller', 'refused_names',
+     lambda n: _state(n, names=MISSING, q=[0.25, 0.3, -0.3, -0.3], v=[0.0] * 4)),
+    ('state_short_position', 'joint_states', 'anat_controller', 'refused_length',
+     lambda n: _state(n, q=[0.25, 0.3, -0.3, -0.3])),
+    ('state_long_velocity', 'joint_states', 'anat_controller', 'refused_length',
+     lambda n: _state(n, v=[0.0] * 6)),
+    ('state_no_velocity', 'joint_states', 'anat_controller', 'refused_length',
+     lambda n: _state(n, v=[])),
+    ('state_stamp_future', 'joint_states', 'anat_controller', 'refused_stamps',
+     lambda n: _state(n, stamp_offset_s=1000.0)),
+    ('state_stamp_past', 'joint_states', 'anat_controller', 'refused_stamps',
+     lambda n: _state(n, stamp_offset_s=-100.0)),
+    ('state_stamp_zero', 'joint_states', 'anat_controller', 'refused_stamps',
+     lambda n: _state(n, zero_stamp=True)),
+    ('reference_beyond_stroke', 'joint_reference', 'anat_controller',
+     'refused_position_limit', lambda n: _reference(n, q=[5.0, 0.0, 0.0, 0.0, 0.0])),
+    ('reference_beyond_joint2_limit', 'joint_reference', 'anat_controller',
+     'refused_position_limit', lambda n: _reference(n, q=[0.25, 3.5, 0.0, 0.0, 0.0])),
+    ('reference_negative_time', 'joint_reference', 'anat_controller',
+     'refused_negative_time', lambda n: _reference(n, t=-0.1)),
+    ('reference_short_positions', 'joint_reference', 'anat_controller', 'refused_length',
+     lambda n: _reference(n, q=[0.25, 0.0, 0.0, 0.0])),
+    ('reference_long_velocities', 'joint_reference', 'anat_controller', 'refused_length',
+     lambda n: _reference(n, v=[0.0] * 6)),
+    ('reference_too_fast', 'joint_reference', 'anat_controller', 'refused_velocity_limit',
+     lambda n: _reference(n, v=[0.0, 50.0, 0.0, 0.0, 0.0])),
+    ('reference_nan_position', 'joint_reference', 'anat_controller', 'refused_non_finite',
+     lambda n: _reference(n, q=[0.25, NAN, 0.0, 0.0, 0.0])),
+    ('reference_inf_acceleration', 'joint_reference', 'anat_controller',
+     'refused_non_finite', lambda n: _reference(n, a=[0.0, 0.0, INF, 0.0, 0.0])),
+    ('reference_name_twice', 'joint_reference', 'anat_controller', 'refused_names',
+     lambda n: _reference(n, names=TWICE)),
+    ('reference_unknown_name', 'joint_reference', 'anat_controller', 'refused_names',
+     lambda n: _reference(n, names=UNKNOWN)),
+    ('reference_missing_joint', 'joint_reference', 'anat_controller', 'refused_names',
+     lambda n: _reference(n, names=MISSING, q=[0.25, 0.0, 0.0, 0.0])),
+    ('command_nan', 'effort_command', 'anat_mock_plant', 'refused_non_finite',
+     lambda n: _state(n, e=[NAN, 0.0, 0.0, 0.0, 0.0])),
+    ('command_inf', 'effort_command', 'anat_mock_plant', 'refused_non_finite',
+     lambda n: _state(n, e=[63.0, -INF, 0.0, 0.0, 0.0])),
+    ('command_name_twice', 'effort_command', 'anat_mock_plant', 'refused_names',
+     lambda n: _state(n, names=TWICE, e=[63.0, 0.0, 0.0, 0.0, 0.0])),
+    ('command_unknown_name', 'effort_command', 'anat_mock_plant', 'refused_names',
+     lambda n: _state(n, names=UNKNOWN, e=[63.0, 0.0, 0.0, 0.0, 0.0])),
+    ('command_missing_joint', 'effort_command', 'anat_mock_plant', 'refused_names',
+     lambda n: _state(n, names=MISSING, e=[63.0, 0.0, 0.0, 0.0])),
+    ('command_short_effort', 'effort_command', 'anat_mock_plant', 'refused_length',
+     lambda n: _state(n, e=[63.0, 0.0, 0.0, 0.0])),
+    ('command_no_effort', 'effort_command', 'anat_mock_plant', 'refused_length',
+     lambda n: _state(n, e=[])),
+    ('command_stamp_future', 'effort_command', 'anat_mock_plant', 'refused_stamps',
+     lambda n: _state(n, e=[0.0] * 5, stamp_offset_s=100.0)),
+    ('command_stamp_past', 'effort_command', 'anat_mock_plant', 'refused_stamps',
+     lambda n: _state(n, e=[0.0] * 5, stamp_offset_s=-100.0)),
+    ('command_stamp_zero', 'effort_command', 'anat_mock_plant', 'refused_stamps',
+     lambda n: _state(n, e=[0.0] * 5, zero_stamp=True)),
+    ('workspace_nan_point', 'workspace_reference', 'anat_ik', 'refused_points',
+     lambda n: _workspace(n, (NAN, 0.0, 0.25))),
+    ('workspace_point_without_velocity', 'workspace_reference', 'anat_ik',
+     'refused_points', lambda n: _workspace(n, (0.4, 0.0, 0.25), velocity=False)),
+]
+
+
+def battery(out: str) -> None:
+    """Publish each bad input of BATTERY in turn (5 messages over 0.25 s).
+
+    For each case, writes the target node's counter in its last report before and its
+    first report after (diagnostics come at 1 Hz), that report's level and message,
+    and the efforts commanded and applied meanwhile; at the end, every node's last
+    report. The loop's publishers use the default profile, as ``ros2 topic pub`` does
+    (its best-effort subscriptions hear a reliable publisher); the references' are
+    transient-local, as the nodes' are.
+    """
+    node = Node('anat_test_battery')
+    reports: dict[str, tuple[float, dict[str, str], int, str]] = {}
+    commanded: list[list[float]] = []
+    applied: list[list[float]] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            level = (int.from_bytes(status.level, 'little')
+                     if isinstance(status.level, bytes) else int(status.level))
+            key = status.name.rsplit('/', 1)[-1]
+            reports[key] = (time.monotonic(), {kv.key: kv.value for kv in status.values},
+                            level, status.message)
+
+    velocities: list[list[float]] = []
+
+    def on_true(msg: JointState) -> None:
+        applied.append(list(msg.effort))
+        velocities.append(list(msg.velocity))
+
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
+    def on_command(msg: JointState) -> None:
+        if msg.header.frame_id != 'anat_test_battery':  # the controller's, not ours
+            commanded.append(list(msg.effort))
+
+    node.create_subscription(JointState, 'effort_command', on_command,
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    node.create_subscription(JointState, 'anat_mock_plant/true_joint_states', on_true, 100)
+    errors: list[list[float]] = []
+    node.create_subscription(JointState, 'anat_controller/tracking_error',
+                             lambda m: errors.append(list(m.position)), 100)
+    latched = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    publishers = {
+        'joint_states': node.create_publisher(JointState, 'joint_states', 10),
+        'effort_command': node.create_publisher(JointState, 'effort_command', 10),
+        # The references are subscribed latched (a late joiner gets the plan ahead):
+        # their publishers must be transient-local to be heard, as the nodes' are.
+        'joint_reference': node.create_publisher(JointTrajectory, 'joint_reference', latched),
+        'workspace_reference': node.create_publisher(MultiDOFJointTrajectory,
+                                                     'workspace_reference', latched),
+    }
+
+    def spin_for(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.02)
+
+    def report_after(target: str, since: float, timeout: float = 5.0) -> Any:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            got = reports.get(target)
+            if got is not None and got[0] > since:
+                return got
+            rclpy.spin_once(node, timeout_sec=0.05)
+        return None
+
+    spin_for(3.0)  # discovery: every publisher matched, a report of every node
+    errors.clear()
+    results = []
+    for case, topic, target, counter, make in BATTERY:
+        before = report_after(target, 0.0)
+        c0, a0 = len(commanded), len(applied)
+        for _ in range(5):
+            publishers[topic].publish(make(node.get_clock().now().nanoseconds))
+            spin_for(0.05)
+        sent = time.monotonic()
+        after = report_after(target, sent + 0.05)
+        results.append({
+            'case': case, 'target': target, 'counter': counter,
+            'before': None if before is None else before[1].get(counter),
+            'after': None if after is None else after[1].get(counter),
+            'level': None if after is None else after[2],
+            'message': None if after is None else after[3],
+            'commanded': commanded[c0:], 'applied': applied[a0:],
+        })
+    spin_for(1.5)
+    with open(out, 'w', encoding='utf-8') as f:
+        json.dump({'cases': results, 'velocities': velocities, 'errors': errors,
+                   'last': {k: {'t_age': time.monotonic() - v[0], 'level': v[2],
+                                'message': v[3]} for k, v in reports.items()}}, f)
+    node.destroy_node()
 
 
 def main() -> None:
@@ -285,6 +519,8 @@ def main() -> None:
             estop_topic()
         elif command == 'follow':
             follow(sys.argv[2])
+        elif command == 'battery':
+            battery(sys.argv[2])
         else:
             raise SystemExit(f'unknown command {command!r}')
     finally:

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import yaml
 
-from anat_bringup.graph import CONTROLLER, NODES, PLANT, plan_graph
+from anat_bringup.graph import CONTROLLER, IK, NODES, PLANT, plan_graph
 from anat_description.model import load_model
 
 from ros_helpers import HERE, new_domain_id, node_args, probe, started
@@ -72,15 +72,18 @@ def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:
 
 def status_since(path: Path, node: str, since: float, text: str,
                  level: int | None = None) -> bool:
-    """Whether ``node`` reported a status containing ``text`` (at ``level``) after ``since``."""
-    return any(s['t'] > since and node in s['name'] and text in s['message']
+    """Whether ``node`` reported a status containing ``text`` (at ``level``) after ``since``.
+
+    By when the probe's middleware received it (``rx``): the probe itself may stall.
+    """
+    return any(s['rx'] > since and node in s['name'] and text in s['message']
                and (level is None or s['level'] == level)
                for s in samples(path) if 'name' in s)
 
 
 def joint1_after(path: Path, since: float, until: float) -> list[float]:
-    """The true position of joint 1 [m] between the two monotonic times."""
-    return [s['q'][0] for s in samples(path) if 'q' in s and since <= s['t'] <= until]
+    """The true position of joint 1 [m] received between the two monotonic times."""
+    return [s['q'][0] for s in samples(path) if 'q' in s and since <= s['rx'] <= until]
 
 
 def kill(proc: subprocess.Popen) -> float:
@@ -179,17 +182,31 @@ def effort_steps(path: Path, since: float, until: float) -> np.ndarray:
     stall of the loop: the plant applies the newest.)
     """
     efforts = np.array([s['c'][:5] for s in samples(path)
-                        if 'c' in s and since <= s['t'] <= until])
+                        if 'c' in s and since <= s['rx'] <= until])
     return np.abs(np.diff(efforts, axis=0)).max(axis=0)
 
 
 def takeover_step(path: Path, since: float) -> np.ndarray:
     """|first command after ``since`` - the torque the plant applied just before it|."""
     got = samples(path)
-    first = next(s for s in got if 'c' in s and s['t'] > since)
-    applied = [s['e'][:5] for s in got if 'e' in s and since < s['t'] < first['t']]
+    first = next(s for s in got if 'c' in s and s['rx'] > since)
+    applied = [s['e'][:5] for s in got if 'e' in s and since < s['rx'] < first['rx']]
     assert applied, 'no applied torque seen before the first command'
     return np.abs(np.array(first['c'][:5]) - np.array(applied[-1]))
+
+
+def start_graph(stack: ExitStack, tmp_path: Path, domain: int, follow: Path) -> None:
+    """The follow probe, then every node (drive reaction 'hold'), until the controller tracks."""
+    ros_args = graph_files(tmp_path, 'hold')
+    stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
+                                domain, tmp_path / 'probe.log'))
+    time.sleep(1.5)  # the probe is up before the nodes announce themselves
+    t0 = time.monotonic()
+    for node in NODES:
+        stack.enter_context(started(node_args(node.module, *ros_args), domain,
+                                    tmp_path / f'{node.name}.log'))
+    wait_for(lambda: status_since(follow, CONTROLLER, t0, 'hierarchical control'), 90.0,
+             'the controller to track')
 
 
 def estop(domain: int, on: bool) -> float:
@@ -208,18 +225,9 @@ def test_emergency_stop_holds_and_reset_resumes_without_a_torque_step(tmp_path):
     after it the applied torque changes by no more than it does while tracking.
     """
     domain = new_domain_id()
-    ros_args = graph_files(tmp_path, 'hold')
     follow = tmp_path / 'follow.jsonl'
     with ExitStack() as stack:
-        stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
-                                    domain, tmp_path / 'probe.log'))
-        time.sleep(1.5)
-        t0 = time.monotonic()
-        for node in NODES:
-            stack.enter_context(started(node_args(node.module, *ros_args), domain,
-                                        tmp_path / f'{node.name}.log'))
-        wait_for(lambda: status_since(follow, CONTROLLER, t0, 'hierarchical control'), 90.0,
-                 'the controller to track')
+        start_graph(stack, tmp_path, domain, follow)
         time.sleep(1.0)
         tracking = effort_steps(follow, time.monotonic() - 1.0, time.monotonic())
         t_stop = estop(domain, True)
@@ -237,3 +245,113 @@ def test_emergency_stop_holds_and_reset_resumes_without_a_torque_step(tmp_path):
     bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
     assert np.all(stopping <= bound), (stopping, bound)
     assert np.all(resumed <= bound), (resumed, bound, tracking)
+
+
+def test_bad_input_battery_is_refused_counted_reported_and_safe(tmp_path):
+    """Every case of ros_probe.BATTERY against the running graph, one after the other.
+
+    Bad joint_states, joint_reference, effort_command and workspace_reference messages
+    (NaN, inf, names twice, unknown or missing, wrong lengths, stamps far from the
+    receiver's clock, references beyond the URDF limits or before their stamp). Each is
+    refused and counted by the node it targets, which reports again after it (alive)
+    with a WARN naming the refusal; every effort commanded and applied meanwhile is
+    finite and within the effort limits, and no joint is thrown (joint 1 stays slow, the
+    modules within their velocity limit): the good inputs kept flowing, the bad ones
+    changed nothing.
+    """
+    domain = new_domain_id()
+    out = tmp_path / 'battery.json'
+    with ExitStack() as stack:
+        start_graph(stack, tmp_path, domain, tmp_path / 'follow.jsonl')
+        result = probe(domain, 'battery', str(out), timeout=240.0)
+        assert result.returncode == 0, result.stderr
+    data = json.loads(out.read_text())
+    cases = data['cases']
+    assert len(cases) >= 30
+    limit = np.asarray(EFFORT_LIMIT) + 1e-9
+    for case in cases:
+        name = case['case']
+        assert case['after'] is not None, f'{name}: {case["target"]} did not report after it'
+        assert int(case['after']) > int(case['before'] or 0), case
+        assert case['level'] >= 1 and 'refused' in case['message'], case
+        for key in ('commanded', 'applied'):
+            efforts = np.array([e[:5] for e in case[key]], dtype=float).reshape(-1, 5)
+            assert np.all(np.isfinite(efforts)), (name, key)
+            assert np.all(np.abs(efforts) <= limit), (name, key, np.abs(efforts).max(axis=0))
+        assert case['commanded'], f'{name}: no command seen meanwhile'
+    assert len(data['errors']) > 1000
+    # No joint was thrown: joint 1 (a fall reaches 1 m/s within 0.1 s) stayed slow and
+    # the modules within their URDF velocity limit (2 rad/s; the lap peaks at 0.8). (The tracking error is
+    # not the measure here: a stall of a loaded machine's IK process, 1.7 s once, runs
+    # its lookahead out, and the controller holds while the plan moves on.)
+    velocities = np.abs(np.array(data['velocities'], dtype=float))
+    assert len(velocities) > 1000
+    assert velocities[:, 0].max() < 0.2 and velocities[:, 1:5].max() < 2.0, \
+        velocities.max(axis=0)
+    print('largest tracking error [m, rad]:',
+          np.abs(np.array(data['errors'])).max(axis=0).round(4).tolist())
+    for node in ('anat_controller', 'anat_mock_plant', 'anat_ik'):
+        assert data['last'][node]['t_age'] < 3.0, (node, data['last'][node])
+
+
+def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(tmp_path):
+    """kill -9 the IK ten times, then the plant ten times: holds and reports every time.
+
+    The IK mid-lap: once its lookahead runs out the controller holds (joint 1 within 1
+    mm) and reports the lost reference; a restarted IK checks the rest of the plan and
+    tracking resumes. Then the plant, ten times: each time the controller
+    reports the lost state as an ERROR within its timeout and a second, and commands
+    nothing; a restarted plant is tracked again.
+    """
+    domain = new_domain_id()
+    ros_args = graph_files(tmp_path, 'hold')
+    follow = tmp_path / 'follow.jsonl'
+    modules = {node.name: node.module for node in NODES}
+    deaf: list[str] = []
+    with ExitStack() as stack:
+        stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
+                                    domain, tmp_path / 'probe.log'))
+        time.sleep(1.5)
+        procs = {name: stack.enter_context(started(node_args(module, *ros_args), domain,
+                                                   tmp_path / f'{name}.log'))
+                 for name, module in modules.items() if name not in (IK, PLANT)}
+        ik_args, plant_args = (node_args(modules[n], *ros_args) for n in (IK, PLANT))
+        procs[IK] = stack.enter_context(started(ik_args, domain, tmp_path / 'ik_0.log'))
+        plant, _ = start_tracking(stack, plant_args, domain, follow, tmp_path / 'plant_0',
+                                  deaf)
+        for k in range(10):
+            time.sleep(0.5)
+            t_kill = kill(procs[IK])
+            wait_for(lambda since=t_kill: status_since(follow, CONTROLLER, since,
+                                                      'joint_reference lost', level=1),
+                     5.0, f'the controller to report the hold (IK kill {k})')
+            t_held = time.monotonic()
+            time.sleep(0.5)
+            held = joint1_after(follow, t_held, time.monotonic())
+            assert held and max(held) - min(held) < 1e-3, (k, min(held), max(held))
+            procs[IK] = stack.enter_context(started(ik_args, domain,
+                                                    tmp_path / f'ik_{k + 1}.log'))
+            t_start = time.monotonic()
+            wait_for(lambda since=t_start: status_since(follow, CONTROLLER, since,
+                                                       'hierarchical control'),
+                     30.0, f'tracking again after IK restart {k}')
+        delays: list[float] = []
+        for k in range(10):
+            t_kill = kill(plant)
+            wait_for(lambda since=t_kill: status_since(follow, CONTROLLER, since,
+                                                      'joint_states lost', level=2),
+                     2.5, f'the controller to report the lost plant (kill {k})')
+            reported = min(s['rx'] for s in samples(follow) if 'name' in s and s['rx'] > t_kill
+                           and CONTROLLER in s['name'] and 'joint_states lost' in s['message'])
+            delays.append(reported - t_kill)
+            # By when the probe's middleware received them: the probe itself may stall.
+            commands = [s['rx'] for s in samples(follow) if 'c' in s and s['rx'] > t_kill + 0.1]
+            assert not commands, f'commands after the plant died (kill {k}): {commands}'
+            plant, _ = start_tracking(stack, plant_args, domain, follow,
+                                      tmp_path / f'plant_{k + 1}', deaf)
+    print(f'lost-state reports after the plant kills [s]: {np.round(delays, 3).tolist()}')
+    # The state timeout (50 ms) and the report at once; a stall of the loaded machine
+    # right after a peer dies can delay it, never past the next 1 Hz report.
+    assert np.median(delays) < 0.5 and max(delays) < 1.5, delays
+    print(f'restarts that heard nothing and were started again: {len(deaf)} {deaf}')
+    assert len(deaf) <= 2, deaf

@@ -37,6 +37,7 @@ from anat_control.laws import TorqueOutput, make_law
 from anat_control.reference_check import KINDS as REFUSAL_KINDS
 from anat_control.reference_check import JointLimits, screen_points
 from anat_control.safe_state import ResumeBlend, SafeState, limit_step
+from anat_control.soft_limits import SoftLimits
 from anat_control.tick_policy import ControllerTickPolicy, Tick, TickKind
 from anat_description.errors import InvalidInput
 from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
@@ -46,7 +47,7 @@ from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import EVENT_QOS, LATCHED_QOS, RECORD_QOS, REFERENCE_QOS, STATE_QOS
 from anat_ros_util.stamps import NS_PER_S, set_stamp, stamp_refusal, steady_ns
-from anat_ros_util.throttle import KindThrottle
+from anat_ros_util.throttle import KindThrottle, RecentReport
 
 
 class ControllerNode(Node):
@@ -67,6 +68,10 @@ class ControllerNode(Node):
             ResumeBlend(np.asarray(model.velocityLimit), self.config.blend_time))
         self.safe = SafeState(model, self.config.hold, self.config.safe_ramp)
         self.max_step = self.config.max_torque_step * np.asarray(model.effortLimit)
+        self.soft = SoftLimits(model, self.config.soft_limits)
+        self.period_ns = int(round(1e9 / self.config.rate))
+        self.soft_report = RecentReport()  # what the soft limits bound last
+        self.lost_reported = False  # whether the current loss of joint_states was reported
         # [N, N.m] the last command sent; None before the first and after a lost state
         self.last_tau: np.ndarray | None = None
         self.params.on_change(self._apply)
@@ -75,11 +80,13 @@ class ControllerNode(Node):
         self.output.compute(neutral, neutral * 0.0, neutral, neutral * 0.0, neutral * 0.0)
         self.fk_data = self.anat.model.createData()
         self.names = list(self.anat.joint_names)
-        self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0, 'refused': 0,
+        self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0,
+                       'soft_limited': 0, 'refused': 0,
                        'refused_joint_states': 0, 'refused_stamps': 0, 'refused_names': 0,
-                       'refused_non_finite': 0, 'emergency_stops': 0,
+                       'refused_non_finite': 0, 'refused_invalid': 0, 'emergency_stops': 0,
                        **{f'refused_{kind}': 0 for kind in REFUSAL_KINDS}}
         self.throttle = KindThrottle()
+        self.refusal = RecentReport()  # the newest refused input, for /diagnostics
         self.limits: dict[tuple[str, ...], JointLimits] = {}  # per name order
         self.stamp_tolerance_ns = int(self.config.stamp_tolerance * 1e9)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -123,16 +130,22 @@ class ControllerNode(Node):
         try:
             q = self.anat.reorder(list(msg.name), np.asarray(msg.position, dtype=float))
             v = self.anat.reorder(list(msg.name), np.asarray(msg.velocity, dtype=float))
-        except InvalidInput as exc:
-            self._refuse('joint_states', 1, f'joint_states refused: {exc}')
+            if not (np.isfinite(q).all() and np.isfinite(v).all()):
+                raise InvalidInput('non-finite position or velocity', 'non_finite')
+        except (InvalidInput, ValueError, TypeError) as exc:
+            # The newest good state stays; a lasting refusal ends as a lost state.
+            self.counts['refused_joint_states'] += 1
+            self._refuse(getattr(exc, 'kind', 'invalid'), 1, f'joint_states refused: {exc}')
             return
         # Freshness by arrival on this node's clock; a stamp far from it is not trusted.
         now_ns = self.get_clock().now().nanoseconds
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         refusal = stamp_refusal(stamp_ns, now_ns, self.stamp_tolerance_ns)
         if refusal is not None:
+            self.counts['refused_joint_states'] += 1
             self._refuse('stamps', 1, f'joint_states refused: {refusal}')
             return
+        self.lost_reported = False
         tick = self.policy.on_state(stamp_ns, q, v, now_ns)
         if tick is not None:
             self._count_or_command(tick)
@@ -199,8 +212,10 @@ class ControllerNode(Node):
     def _refuse(self, kind: str, count: int, message: str) -> None:
         """Count ``count`` refused inputs of ``kind``; log at most once per kind per 5 s."""
         self.counts['refused'] += count
-        self.counts[f'refused_{kind}'] += count
-        if self.throttle.allow(kind, steady_ns()):
+        self.counts[f'refused_{kind}'] = self.counts.get(f'refused_{kind}', 0) + count
+        now = steady_ns()
+        self.refusal.note(message, now)
+        if self.throttle.allow(kind, now):
             self.get_logger().error(message)
 
     # Ticks -----------------------------------------------------------------------
@@ -208,17 +223,25 @@ class ControllerNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         if self.policy.on_arrival:  # the states tick; this only counts their absence
             if self.policy.lost(now_ns):
-                self.counts['no_state'] += 1
-                self.last_tau = None
+                self._no_state()
             return
         self._count_or_command(self.policy.on_timer(now_ns))
 
     def _count_or_command(self, tick: Tick) -> None:
         if tick.kind is TickKind.NO_STATE:
-            self.counts['no_state'] += 1
-            self.last_tau = None  # the drive's reaction acts now, not our last command
+            self._no_state()
             return  # no command: the plant's watchdog brakes
         self._command(tick)
+
+    def _no_state(self) -> None:
+        """A tick without a fresh state: no command; a state that stops is reported at once."""
+        self.counts['no_state'] += 1
+        self.last_tau = None  # the drive's reaction acts now, not our last command
+        if self.policy.state is not None and not self.lost_reported:
+            self.lost_reported = True
+            self.get_logger().error('joint_states lost: none within state_timeout '
+                                    f'({self.config.state_timeout * 1e3:g} ms); not commanding')
+            self._diagnose()  # the ERROR now, not at the next 1 Hz report
 
     def _command(self, tick: Tick) -> None:
         """Compute and publish the command of one TRACK or HOLD tick."""
@@ -236,12 +259,16 @@ class ControllerNode(Node):
             else:
                 self.safe.leave()
                 command = self.output.compute(q, v, ref.q, ref.v, ref.a)
-                torque = command.tau
                 self.counts['saturated'] += int(command.saturated.any())
+                torque, bound = self.soft.apply(q, v, command.tau)
+                if bound is not None:
+                    self._soft_limited(q, v, bound)
         except InvalidInput as exc:
-            self._refuse('joint_states', 1, f'no command: {exc}')
+            self._refuse('invalid', 1, f'no command: {exc}')
             return
-        torque = limit_step(torque, self.last_tau, self.max_step)
+        if tick.kind is TickKind.TRACK:
+            # The safe hold bounds its own ramp; its feedback is not rate-limited.
+            torque = limit_step(torque, self.last_tau, self.max_step)
         self.counts['ticks'] += 1
         self.last_tau = torque
         # The command first (the loop waits for it), stamped with the state it answers;
@@ -262,6 +289,17 @@ class ControllerNode(Node):
             self.fk_data, q).tolist()
         self.tool_pub.publish(tool)
 
+    def _soft_limited(self, q: np.ndarray, v: np.ndarray, bound: np.ndarray) -> None:
+        """Count a tick the soft limits bound; say which joint, at most once per 5 s."""
+        self.counts['soft_limited'] += 1
+        now = steady_ns()
+        if self.throttle.allow('soft_limits', now) or self.soft_report.message is None:
+            what = self.soft.describe(q, v, bound, self.names)
+            self.get_logger().warning(what)
+            self.soft_report.note(what, now)
+        else:
+            self.soft_report.note(self.soft_report.message, now)
+
     def _safe_torque(self, tick: Tick) -> np.ndarray:
         """The safe state's torque [N, N.m]: entered (ramp from the last command) once."""
         assert tick.q is not None and tick.v is not None
@@ -269,7 +307,8 @@ class ControllerNode(Node):
             raise InvalidInput('joint_states has non-finite values')
         if tick.entered_hold or not self.safe.active:
             self.counts['holds'] += 1
-            self.safe.enter(tick.t_ns, tick.q, self.last_tau)
+            self.safe.enter(tick.t_ns, tick.q, self.last_tau, tick.v, self.max_step,
+                            self.period_ns)
             why = ('emergency stop' if tick.reason == 'emergency_stop'
                    else 'no fresh joint_reference')
             self.get_logger().warning(f'{why}: safe hold at the measured position '
@@ -289,7 +328,16 @@ class ControllerNode(Node):
         elif self.policy.estopped:
             level, message = ERROR, 'emergency stop latched: safe hold until reset'
         elif self.policy.holding:
-            level, message = WARN, 'holding: no fresh joint_reference'
+            newest = self.policy.buffer.newest_ns
+            level, message = WARN, (
+                'waiting for joint_reference: safe hold at the measured position'
+                if newest is None else
+                f'joint_reference lost: its newest point is {(now_ns - newest) * 1e-6:.0f} '
+                'ms old; safe hold (gravity + PD) at the measured position')
+        elif self.refusal.recent(steady_ns()) is not None:
+            level, message = WARN, f'refused input: {self.refusal.message}'
+        elif self.soft_report.recent(steady_ns()) is not None:
+            level, message = WARN, str(self.soft_report.message)
         else:
             level, message = OK, f'{self.config.controller} control'
         state_age = ('none' if state is None

@@ -8,6 +8,7 @@ from typing import Any
 
 from anat_control.hierarchical import HierarchicalConfig
 from anat_control.laws import LAWS
+from anat_control.soft_limits import SoftLimitConfig
 from anat_description.errors import ConfigError
 from anat_description.hold import HoldConfig
 from anat_description.validation import require_positive
@@ -39,6 +40,7 @@ class ControllerConfig:
     blend_time: float = 0.5  # [s] shortest re-entry blend onto the reference
     hold: HoldConfig = HoldConfig()
     max_torque_step: float = 0.02  # fraction of each effort limit, per command
+    soft_limits: SoftLimitConfig = SoftLimitConfig()
 
     def __post_init__(self) -> None:
         """Check the fields; raise ConfigError naming field, value and rule."""
@@ -77,10 +79,15 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                             float(values['stamp_tolerance']), float(values['safe_ramp']),
                             float(values['blend_time']),
                             hold_from_values(values),
-                            float(values['max_torque_step']))
+                            float(values['max_torque_step']),
+                            SoftLimitConfig(bool(values['soft_limits']),
+                                            float(values['soft_limit_margin']),
+                                            float(values['soft_limit_k_position']),
+                                            float(values['soft_limit_k_velocity'])))
 
 
 _G = HierarchicalConfig()
+_S = SoftLimitConfig()
 CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
     node='anat_controller',
     title="The hierarchical controller (anat_controller); gains are the paper's.",
@@ -116,6 +123,17 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
         ParamSpec('max_torque_step', 0.02, 'largest change of the command from one to the '
                   "next, as a fraction of each joint's effort limit (5 N on joint 1)", 1e-4,
                   2.0, read_only=True),
+        ParamSpec('soft_limits', _S.enabled, 'bound the command by the soft joint-position '
+                  "limits and the URDF velocity limits (ros_control's soft-limit law, on the "
+                  'joint accelerations the command causes)', read_only=True),
+        ParamSpec('soft_limit_margin', _S.margin, "the soft limits lie this fraction of each "
+                  "joint's range inside the URDF limits", 0.0, 0.49, read_only=True),
+        ParamSpec('soft_limit_k_position', _S.k_position, 'k_p of the soft-limit law: '
+                  'allowed speed per distance left to a soft limit [1/s]', 1e-3, 1e4,
+                  read_only=True),
+        ParamSpec('soft_limit_k_velocity', _S.k_velocity, 'k_v of the soft-limit law: '
+                  'allowed joint acceleration per velocity beyond the bound [1/s]', 1e-3,
+                  1e4, read_only=True),
     ),
     build=controller_config,
 )

@@ -3,9 +3,11 @@
 - :class:`SafeState`: where the controller goes on a lost reference, an emergency stop
   or a soft limit it cannot honour: a hold at the *measured* position on entry with
   gravity compensation and joint damping (:class:`anat_description.hold.GravityHold`),
-  never zero torque. It is ramped in from the last commanded torque over ``ramp`` [s]:
-  per period the torque moves by at most (tau_last - tau_hold) x period / ramp, plus
-  the hold's own change.
+  never zero torque. It is ramped in from the last commanded torque over ``ramp`` [s]
+  or longer: per period the torque moves by at most (tau_last - tau_hold) x period /
+  ramp (within the step bound the caller gives), plus the hold's own change. The hold's
+  feedback itself is never rate-limited: a slew-limited PD that meets a moving robot
+  limit-cycles (at 500 Hz, entering at 0.3 m/s, joint 1 went from stop to stop).
 - :class:`ResumeBlend`: on re-entry into tracking (after a hold, an e-stop reset, a lost
   state, or a restart of the controller while the reference kept moving) the reference
   the law sees starts at the measured state and joins the planned one over a quintic
@@ -34,9 +36,10 @@ def limit_step(tau: np.ndarray, last: np.ndarray | None, max_step: np.ndarray
                ) -> np.ndarray:
     """``tau`` [N, N.m] within ``max_step`` of the last command (none: unlimited).
 
-    The bound on the torque step from one command to the next, by construction: a
-    stall of the loop, a ramp that moved on meanwhile, or a damping term that meets a
-    moving robot cannot step the torque by more. Tracking itself stays far below it.
+    The bound on the torque step from one tracking command to the next, by
+    construction: a stall of the loop or a reference that jumped cannot step the torque
+    by more. Tracking itself stays far below it. Not for the safe hold's feedback:
+    :class:`SafeState` bounds its own ramp instead (a rate-limited PD limit-cycles).
     """
     if last is None:
         return tau
@@ -52,6 +55,7 @@ class SafeState:
         require_positive('safe_ramp', ramp)
         self.hold = GravityHold(model, hold)
         self.ramp_ns = int(ramp * 1e9)
+        self.entry_ramp_ns = self.ramp_ns  # this hold's ramp: longer for a larger change
         self.entered_ns: int | None = None
         self.tau_last = np.zeros(int(model.nv))
 
@@ -60,17 +64,28 @@ class SafeState:
         """Whether the safe state holds the robot now."""
         return self.entered_ns is not None
 
-    def enter(self, t_ns: int, q: np.ndarray, tau_last: np.ndarray | None) -> None:
+    def enter(self, t_ns: int, q: np.ndarray, tau_last: np.ndarray | None,
+              v: np.ndarray | None = None, max_step: np.ndarray | None = None,
+              period_ns: int = 0) -> None:
         """Hold at ``q`` [m, rad] from ``t_ns``; ramp from ``tau_last`` [N, N.m].
 
         ``tau_last`` None: this controller has commanded nothing yet (it just started, or
         the state was lost), so the drive's own hold is what acts: no ramp, the safe hold
-        at once (a ramp from zero would drop joint 1).
+        at once (a ramp from zero would drop joint 1). With ``max_step`` [N, N.m] and
+        ``period_ns`` [ns], the ramp lasts long enough that its own part of each
+        period's change stays within ``max_step`` from the hold's torque at the
+        measured q, ``v`` [m/s, rad/s] on entry (the hold's feedback is never
+        rate-limited: a slew-limited PD meeting a moving robot limit-cycles).
         """
         self.hold.engage(q)
         self.entered_ns = int(t_ns)
         self.tau_last = (self.hold.torque(q, np.zeros_like(q)) if tau_last is None
                          else np.array(tau_last, dtype=float))
+        self.entry_ramp_ns = self.ramp_ns
+        if tau_last is not None and max_step is not None and period_ns > 0:
+            target = self.hold.torque(q, np.zeros_like(q) if v is None else v)
+            periods = float(np.max(np.abs(self.tau_last - target) / max_step))
+            self.entry_ramp_ns = max(self.ramp_ns, int(np.ceil(periods)) * int(period_ns))
 
     def leave(self) -> None:
         """Tracking again."""
@@ -80,7 +95,7 @@ class SafeState:
         """The safe torque [N, N.m] at ``t_ns`` for the measured q, v (entered first)."""
         if self.entered_ns is None:
             raise ConfigError('SafeState.torque() before enter()')
-        s = min(1.0, max(0.0, (t_ns - self.entered_ns) / self.ramp_ns))
+        s = min(1.0, max(0.0, (t_ns - self.entered_ns) / self.entry_ramp_ns))
         target = self.hold.torque(q, v)
         return target if s >= 1.0 else (1.0 - s) * self.tau_last + s * target
 

@@ -40,3 +40,11 @@
     hold_damping_ratio: 1.0
     # largest change of the command from one to the next, as a fraction of each joint's effort limit (5 N on joint 1) (read-only)
     max_torque_step: 0.02
+    # bound the command by the soft joint-position limits and the URDF velocity limits (ros_control's soft-limit law, on the joint accelerations the command causes) (read-only)
+    soft_limits: true
+    # the soft limits lie this fraction of each joint's range inside the URDF limits (read-only)
+    soft_limit_margin: 0.02
+    # k_p of the soft-limit law: allowed speed per distance left to a soft limit [1/s] (read-only)
+    soft_limit_k_position: 20.0
+    # k_v of the soft-limit law: allowed joint acceleration per velocity beyond the bound [1/s] (read-only)
+    soft_limit_k_velocity: 50.0

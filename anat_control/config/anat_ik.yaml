@@ -26,3 +26,15 @@
     joint_weights: [0.0]
     # longest integration step [s]; longer gaps between points are sub-stepped
     max_step: 0.01
+    # integrate no workspace_reference before a workspace_plan covering it was checked against the limits; false: a stream without a plan runs unchecked (with a warning) (read-only)
+    require_plan: true
+    # the plan's joint velocities, accelerations and torques must stay within this fraction of their limits (read-only)
+    plan_headroom: 0.9
+    # the plan's joint positions must stay this fraction of each range inside the URDF limits (read-only)
+    plan_position_margin: 0.02
+    # largest IK task error along the plan [m] (read-only)
+    plan_task_tolerance: 0.001
+    # a workspace_reference point further than this from the checked plan stops the IK [m] (read-only)
+    plan_match_tolerance: 0.001
+    # joint acceleration limits of the plan check [m/s^2, rad/s^2], one per active joint; [0.0] = the assumed ones of anat_description (5 m/s^2 prismatic, 30 rad/s^2 revolute) (read-only)
+    plan_acceleration_limits: [0.0]

@@ -14,7 +14,17 @@ class ConfigError(AnatError, ValueError):
 
 
 class InvalidInput(AnatError, ValueError):
-    """A run-time input (state, reference, command) is malformed or not finite."""
+    """A run-time input (state, reference, command) is malformed or not finite.
+
+    ``kind`` says how, for counting and rate-limited reports: 'names' (unknown, missing
+    or repeated joint names), 'length' (a field whose length does not match the names),
+    'non_finite', or 'invalid' (anything else).
+    """
+
+    def __init__(self, message: str = '', kind: str = 'invalid') -> None:
+        """The message for a person; ``kind`` for a counter."""
+        super().__init__(message)
+        self.kind = kind
 
 
 class UnreachableTarget(AnatError):
@@ -23,3 +33,7 @@ class UnreachableTarget(AnatError):
 
 class ProtocolError(AnatError):
     """A frame on the microcontroller link is malformed or fails its check."""
+
+
+class InfeasibleTrajectory(AnatError):
+    """A planned motion breaks a joint's position, velocity, acceleration or effort limit."""

@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from anat_description.errors import ConfigError, InvalidInput
+from anat_description.parameters import AnatParameters
 
 #: The experiment's set-up: the wrist joints 6 and 7 locked at 0 [rad].
 DEFAULT_LOCKED: Mapping[str, float] = {'joint6': 0.0, 'joint7': 0.0}
@@ -88,8 +89,8 @@ class AnatModel:
             return self.joint_names.index(name)
         except ValueError:
             raise InvalidInput(
-                f'unknown joint {name!r}; the active joints are {list(self.joint_names)}'
-            ) from None
+                f'unknown joint {name!r}; the active joints are {list(self.joint_names)}',
+                'names') from None
 
     def reorder(self, names: list[str] | tuple[str, ...], values: np.ndarray) -> np.ndarray:
         """Return ``values`` (given per ``names``) in model order; reject unknown or missing.
@@ -98,7 +99,7 @@ class AnatModel:
         and may carry locked joints, which are ignored. A name given twice is refused.
         """
         if len(names) != len(values):
-            raise InvalidInput(f'{len(names)} names but {len(values)} values')
+            raise InvalidInput(f'{len(names)} names but {len(values)} values', 'length')
         return np.asarray(values, dtype=float)[self.order(names)]
 
     def order(self, names: list[str] | tuple[str, ...]) -> np.ndarray:
@@ -116,13 +117,15 @@ class AnatModel:
         seen: dict[str, int] = {}
         for k, name in enumerate(names):
             if name in seen:
-                raise InvalidInput(f'joint {name!r} is given twice (at {seen[name]} and {k})')
+                raise InvalidInput(f'joint {name!r} is given twice (at {seen[name]} and {k})',
+                                   'names')
             seen[name] = k
             if name not in self.locked:
                 self.index(name)  # raises for an unknown name, naming the choices
         missing = [n for n in self.joint_names if n not in seen]
         if missing:
-            raise InvalidInput(f'missing joints {missing}; expected {list(self.joint_names)}')
+            raise InvalidInput(f'missing joints {missing}; expected {list(self.joint_names)}',
+                               'names')
         order = np.array([seen[n] for n in self.joint_names], dtype=np.intp)
         if len(self._orders) < 16:  # a few orders per run; a sender that varies is not cached
             self._orders[names] = order
@@ -132,6 +135,21 @@ class AnatModel:
         """Tool position [m] in the base frame at ``q``, eq. (4); updates ``data``."""
         pin.framesForwardKinematics(self.model, data, q)
         return data.oMf[self.tool_frame_id].translation.copy()
+
+    def prismatic(self) -> np.ndarray:
+        """Per active joint, whether it is prismatic (else revolute)."""
+        model = self.model
+        return np.array([model.joints[model.getJointId(name)].shortname().startswith(
+            'JointModelP') for name in self.joint_names])
+
+    def acceleration_limits(self, params: AnatParameters | None = None) -> np.ndarray:
+        """The assumed acceleration limits [m/s^2, rad/s^2] per active joint, by type.
+
+        A URDF carries none; they are :class:`anat_description.parameters.AnatParameters`'
+        ``prismatic_acceleration`` and ``revolute_acceleration``.
+        """
+        p = params if params is not None else AnatParameters()
+        return np.where(self.prismatic(), p.prismatic_acceleration, p.revolute_acceleration)
 
     def neutral(self) -> np.ndarray:
         """Mid-range configuration of the active joints [m, rad]."""

@@ -59,6 +59,10 @@ class AnatParameters:
     wrist_effort: float = 3.0  # [N.m]
     wrist_damping: float = 0.05  # [N.m.s/rad]
     gravity: tuple[float, float, float] = field(default=(0.0, 0.0, -9.81))  # [m/s^2]
+    # Acceleration limits: a URDF has none (ros2_control keeps them in joint_limits
+    # YAML); the plan check of anat_control uses these, per joint type.
+    prismatic_acceleration: float = 5.0  # [m/s^2] joint 1, half of g
+    revolute_acceleration: float = 30.0  # [rad/s^2] every revolute joint
 
     def __post_init__(self) -> None:
         """Check every field; raise ConfigError naming the field, value and rule."""
@@ -67,7 +71,8 @@ class AnatParameters:
         for name in ('L', 'L1', 'L3', 'carriage_mass', 'module_mass', 'last_module_mass',
                      'wrist_mass', 'tool_mass', 'section', 'prismatic_velocity',
                      'prismatic_effort', 'module_limit', 'module_velocity', 'wrist_limit',
-                     'wrist_velocity', 'wrist_effort'):
+                     'wrist_velocity', 'wrist_effort', 'prismatic_acceleration',
+                     'revolute_acceleration'):
             require_positive(name, getattr(self, name))
         for name in ('L2', 'L4', 'prismatic_damping', 'wrist_damping'):
             require_positive(name, getattr(self, name), allow_zero=True)

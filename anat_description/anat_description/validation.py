@@ -60,8 +60,8 @@ def finite_array(field: str, value: object, length: int) -> np.ndarray:
     """
     array = np.asarray(value, dtype=np.float64)
     if array.shape != (length,):
-        raise InvalidInput(f'{field} has shape {array.shape}, expected ({length},)')
+        raise InvalidInput(f'{field} has shape {array.shape}, expected ({length},)', 'length')
     if not np.all(np.isfinite(array)):
         bad = [i for i in range(length) if not math.isfinite(array[i])]
-        raise InvalidInput(f'{field} has non-finite values at indices {bad}')
+        raise InvalidInput(f'{field} has non-finite values at indices {bad}', 'non_finite')
     return array

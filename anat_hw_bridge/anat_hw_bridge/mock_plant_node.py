@@ -51,6 +51,7 @@ from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import RECORD_QOS, STATE_QOS
 from anat_ros_util.stamps import set_stamp, steady_ns
+from anat_ros_util.throttle import KindThrottle, RecentReport
 
 
 class MockPlantNode(Node):
@@ -71,7 +72,10 @@ class MockPlantNode(Node):
         self.tau = np.zeros(n)  # the effort applied over the last step [N, N.m]
         self.measured: tuple[np.ndarray, np.ndarray] | None = None  # of the current step
         self.counts = {'steps': 0, 'commands': 0, 'refused': 0, 'refused_stamps': 0,
-                       'timeouts': 0}
+                       'refused_names': 0, 'refused_length': 0, 'refused_non_finite': 0,
+                       'refused_invalid': 0, 'timeouts': 0}
+        self.throttle = KindThrottle()
+        self.refusal = RecentReport()  # the newest refused input, for /diagnostics
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
         self.watchdog = CommandWatchdog(int(self.config.command_timeout * 1e9),
@@ -115,14 +119,21 @@ class MockPlantNode(Node):
         return self.stepper.brake if self.config.mode == 'lockstep' else self.watchdog.brake
 
     # Inputs ----------------------------------------------------------------------
+    def _refuse(self, kind: str, message: str) -> None:
+        """Count a refused command of ``kind``; log at most once per kind per 5 s."""
+        self.counts['refused'] += 1
+        self.counts[f'refused_{kind}'] = self.counts.get(f'refused_{kind}', 0) + 1
+        now = steady_ns()
+        self.refusal.note(message, now)
+        if self.throttle.allow(kind, now):
+            self.get_logger().error(message)
+
     def _on_command(self, msg: JointState) -> None:
         try:
             tau = self.anat.reorder(list(msg.name), np.asarray(msg.effort, dtype=float))
             tau = finite_array('effort_command', tau, self.anat.nq)
-        except InvalidInput as exc:
-            self.counts['refused'] += 1
-            self.get_logger().error(f'effort_command refused: {exc}',
-                                    throttle_duration_sec=5.0)
+        except (InvalidInput, ValueError, TypeError) as exc:
+            self._refuse(getattr(exc, 'kind', 'invalid'), f'effort_command refused: {exc}')
             return
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         if self.config.mode == 'realtime':
@@ -130,9 +141,7 @@ class MockPlantNode(Node):
             refusal = self.watchdog.on_command(stamp_ns, self.get_clock().now().nanoseconds,
                                                tau)
             if refusal is not None:
-                self.counts['refused_stamps'] += 1
-                self.get_logger().error(f'effort_command refused: {refusal}',
-                                        throttle_duration_sec=5.0)
+                self._refuse('stamps', f'effort_command refused: {refusal}')
                 return
             self.counts['commands'] += 1
             self.command_wall_ns = arrival_wall_ns
@@ -243,6 +252,8 @@ class MockPlantNode(Node):
         elif self.brake.on:
             level, message = WARN, (f'no fresh effort_command: on_command_loss '
                                     f'{self.config.on_command_loss!r} engaged')
+        elif self.refusal.recent(steady_ns()) is not None:
+            level, message = WARN, f'refused input: {self.refusal.message}'
         else:
             level, message = OK, f'{self.config.mode} simulation'
         age = ('none' if self.command_wall_ns is None else

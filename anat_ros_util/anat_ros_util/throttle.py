@@ -23,3 +23,27 @@ class KindThrottle:
             return False
         self._last[kind] = int(now_ns)
         return True
+
+
+class RecentReport:
+    """The newest report and when it came, so /diagnostics can raise a level for a while.
+
+    A refused input is logged once per kind per period, but the node's 1 Hz status must
+    show it whenever one came within ``window_ns`` [ns]. Pure (time is an argument).
+    """
+
+    def __init__(self, window_ns: int = 2_000_000_000) -> None:
+        """Nothing reported yet."""
+        self.window_ns = int(window_ns)
+        self.message: str | None = None
+        self.at_ns = 0
+
+    def note(self, message: str, now_ns: int) -> None:
+        """Remember ``message`` as the newest, at ``now_ns``."""
+        self.message, self.at_ns = message, int(now_ns)
+
+    def recent(self, now_ns: int) -> str | None:
+        """The newest message if it came within the window before ``now_ns``, else None."""
+        if self.message is None or now_ns - self.at_ns > self.window_ns:
+            return None
+        return self.message

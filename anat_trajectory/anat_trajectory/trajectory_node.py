@@ -3,6 +3,11 @@
 Points lie on a fixed time grid (one every 1/rate s) and are published ahead of the
 clock by ``lookahead`` s, so downstream nodes always hold the reference for their own
 current time. Each point applies at header.stamp + time_from_start.
+
+When the timeline starts, the whole motion (the hold, every lap, the final hold point)
+is published once, latched, on ``workspace_plan`` at ``plan_rate``: the IK checks the
+joint path it implies against the robot's limits before it lets any of it move the
+robot, and then checks that the stream follows that plan.
 """
 
 from __future__ import annotations
@@ -28,6 +33,9 @@ from anat_ros_util.qos import LATCHED_QOS, REFERENCE_QOS
 from anat_ros_util.stamps import steady_ns
 from anat_trajectory.rectangle import Rectangle
 from anat_trajectory.trajectory_params import TRAJECTORY_SPEC
+
+#: The most points a plan may have (100 laps of 10 s at 100 Hz).
+MAX_PLAN_POINTS = 100_000
 
 
 class RectangleTrajectoryNode(Node):
@@ -55,6 +63,14 @@ class RectangleTrajectoryNode(Node):
         self.reference_pub = self.create_publisher(MultiDOFJointTrajectory,
                                                    'workspace_reference', REFERENCE_QOS)
         self.path_pub = self.create_publisher(Path, 'workspace_path', LATCHED_QOS)
+        self.plan_pub = self.create_publisher(MultiDOFJointTrajectory, 'workspace_plan',
+                                              LATCHED_QOS)
+        plan_points = self.rectangle.t_end * self.stream.plan_rate
+        if plan_points > MAX_PLAN_POINTS:
+            raise ConfigError(
+                f'the plan of {self.rectangle.t_end:g} s at plan_rate {self.stream.plan_rate:g}'
+                f' Hz has {plan_points:.0f} points, more than {MAX_PLAN_POINTS}: use fewer '
+                'laps or a lower plan_rate')
         self.diagnostics = DiagnosticsPublisher(self)
         # A steady (wall) timer: in lockstep the ROS clock stands still until the loop
         # runs, and the loop needs these points to run.
@@ -77,6 +93,7 @@ class RectangleTrajectoryNode(Node):
                 return
             self.anchor_ns = -(-now_ns // self.period_ns) * self.period_ns  # next grid time
             self.next_ns = self.anchor_ns
+            self.plan_pub.publish(self._plan())
             self.path_pub.publish(self._path())
         horizon = now_ns + int(self.stream.lookahead * 1e9)
         msg = MultiDOFJointTrajectory(joint_names=['tool'])
@@ -102,6 +119,17 @@ class RectangleTrajectoryNode(Node):
             accelerations=[Twist(linear=Vector3(x=s.x_ddot[0], y=s.x_ddot[1],
                                                 z=s.x_ddot[2]))],
             time_from_start=Duration(nanoseconds=t_ns - first_ns).to_msg())
+
+    def _plan(self) -> MultiDOFJointTrajectory:
+        """The whole motion at plan_rate from the anchor, its end point included."""
+        anchor = self.anchor_ns or 0
+        step_ns = int(round(1e9 / self.stream.plan_rate))
+        end_ns = anchor + int(round(self.rectangle.t_end * 1e9))
+        msg = MultiDOFJointTrajectory(joint_names=['tool'])
+        msg.header = Header(stamp=Time(nanoseconds=anchor).to_msg(), frame_id=self.frame_id)
+        msg.points = [self._point(t, anchor) for t in range(anchor, end_ns, step_ns)]
+        msg.points.append(self._point(end_ns, anchor))
+        return msg
 
     def _path(self) -> Path:
         """The whole planned motion; each pose stamped with the time it is reached."""

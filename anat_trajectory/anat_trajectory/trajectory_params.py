@@ -25,10 +25,12 @@ class StreamConfig:
     rate: float  # [Hz] points per second
     lookahead: float  # [s] how far ahead of the clock points are published
     publish_rate: float  # [Hz] messages per second, wall clock
+    plan_rate: float = 100.0  # [Hz] points per second of the whole plan (workspace_plan)
 
     def __post_init__(self) -> None:
         """Check the fields; raise ConfigError naming field, value and rule."""
         require_positive('start_delay', self.start_delay, allow_zero=True)
+        require_positive('plan_rate', self.plan_rate)
         require_positive('rate', self.rate)
         require_positive('lookahead', self.lookahead, allow_zero=True)
         require_positive('publish_rate', self.publish_rate)
@@ -53,7 +55,8 @@ class TrajectoryNodeConfig:
 def trajectory_config(values: Mapping[str, Any]) -> TrajectoryNodeConfig:
     """Build the validated config from every parameter's value."""
     stream = StreamConfig(float(values['start_delay']), float(values['rate']),
-                          float(values['lookahead']), float(values['publish_rate']))
+                          float(values['lookahead']), float(values['publish_rate']),
+                          float(values['plan_rate']))
     return TrajectoryNodeConfig(
         rectangle=rectangle_config(values, t_start=stream.start_delay), stream=stream,
         frame_id=str(values['frame_id']),
@@ -86,6 +89,9 @@ TRAJECTORY_SPEC: NodeSpec[TrajectoryNodeConfig] = NodeSpec(
                   0.0, 10.0, read_only=True),
         ParamSpec('publish_rate', 100.0, 'messages per second (wall clock) [Hz]', 1.0,
                   1000.0, read_only=True),
+        ParamSpec('plan_rate', 100.0, 'points per second of the whole motion published '
+                  'latched on workspace_plan before it starts, for the check before motion '
+                  '[Hz]', 1.0, 10000.0, read_only=True),
         ParamSpec('frame_id', 'base_link', 'frame of the points', read_only=True),
         ParamSpec('wait_for_subscribers', 1, 'start the timeline once this many subscribers '
                   'are matched on workspace_reference', 0, 100, read_only=True),

@@ -34,6 +34,8 @@
     lookahead: 0.5
     # messages per second (wall clock) [Hz] (read-only)
     publish_rate: 100.0
+    # points per second of the whole motion published latched on workspace_plan before it starts, for the check before motion [Hz] (read-only)
+    plan_rate: 100.0
     # frame of the points (read-only)
     frame_id: "base_link"
     # start the timeline once this many subscribers are matched on workspace_reference (read-only)
