@@ -281,9 +281,10 @@ def test_bad_input_battery_is_refused_counted_reported_and_safe(tmp_path):
         assert case['commanded'], f'{name}: no command seen meanwhile'
     assert len(data['errors']) > 1000
     # No joint was thrown: joint 1 (a fall reaches 1 m/s within 0.1 s) stayed slow and
-    # the modules within their URDF velocity limit (2 rad/s; the lap peaks at 0.8). (The tracking error is
-    # not the measure here: a stall of a loaded machine's IK process, 1.7 s once, runs
-    # its lookahead out, and the controller holds while the plan moves on.)
+    # the modules within their URDF velocity limit (2 rad/s; the lap peaks at 0.8).
+    # (The tracking error is not the measure here: a stall of a loaded machine's IK
+    # process, 1.7 s once, runs its lookahead out, and the controller holds while the
+    # plan moves on.)
     velocities = np.abs(np.array(data['velocities'], dtype=float))
     assert len(velocities) > 1000
     assert velocities[:, 0].max() < 0.2 and velocities[:, 1:5].max() < 2.0, \

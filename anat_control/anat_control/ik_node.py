@@ -44,6 +44,9 @@ from anat_ros_util.qos import LATCHED_QOS, REFERENCE_QOS, STATE_QOS
 from anat_ros_util.stamps import steady_ns
 from anat_ros_util.throttle import KindThrottle, RecentReport
 
+#: The most workspace points held while waiting to start (100 s at 1 kHz).
+MAX_PENDING = 100_000
+
 
 class IkNode(Node):
     """workspace_reference + joint_states (for the start) -> joint_reference."""
@@ -74,7 +77,10 @@ class IkNode(Node):
         self.last_ns: int | None = None
         self.last_sample: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.q_measured: np.ndarray | None = None
-        self.pending: deque[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = deque()
+        # Drained at every message once running; while it waits (for joint_states or a
+        # plan) it keeps the newest MAX_PENDING points, from which it will start.
+        self.pending: deque[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = deque(
+            maxlen=MAX_PENDING)
         self.failure: str | None = None
         self.counts = {'points': 0, 'damped': 0, 'limited': 0, 'plans': 0,
                        'refused_points': 0}
@@ -154,6 +160,9 @@ class IkNode(Node):
     def _on_plan(self, msg: MultiDOFJointTrajectory) -> None:
         points = sorted(self._points(msg), key=lambda p: p[0])
         try:
+            if len(points) != len(msg.points):
+                raise InvalidInput(f'{len(msg.points) - len(points)} of its '
+                                   f'{len(msg.points)} points are malformed or not finite')
             self.plan = SampledPlan([p[0] for p in points], [p[1:] for p in points])
         except AnatError as exc:
             self._stop(f'workspace_plan refused: {exc}')
