@@ -106,8 +106,14 @@ def test_command_steps_are_bounded_from_the_last_command():
     assert limit_step(tau, None, bound) is tau
 
 
-def hold_entered_moving(rate: float, v1: float, slew_limited: bool) -> tuple[np.ndarray, float]:
-    """Joint 1 over 2 s of safe hold entered at ``v1`` [m/s]; and the ramp [s]."""
+def hold_entered_moving(rate: float, v1: float, slew_limited: bool
+                        ) -> tuple[np.ndarray, float, float]:
+    """Joint 1 over 2 s of a safe hold entered at ``v1`` [m/s]; its ramp; its steps.
+
+    Returns q1 [m], the ramp [s] and the largest step during the ramp over the bound.
+    As the controller commands it: each step bounded while the hold ramps in; with
+    ``slew_limited`` for good.
+    """
     anat = load_model()
     model = anat.model
     safe, plant = SafeState(model), Plant(model)
@@ -119,30 +125,33 @@ def hold_entered_moving(rate: float, v1: float, slew_limited: bool) -> tuple[np.
     safe.enter(0, state.q, np.array([62.8, 0.0, 0.0, 0.0, 0.0]), state.v, max_step,
                period_ns)
     last = np.array([62.8, 0.0, 0.0, 0.0, 0.0])
-    q1 = []
+    q1, ramp_step = [], 0.0
     for k in range(int(2 * rate)):
         tau = safe.torque(k * period_ns, state.q, state.v)
-        if slew_limited:
+        ramping = safe.ramping(k * period_ns)
+        if slew_limited or ramping:
             tau = limit_step(tau, last, max_step)
+        if ramping:
+            ramp_step = max(ramp_step, float(np.max(np.abs(tau - last) / max_step)))
         last = tau
         state = plant.step(state, plant.saturate(tau), 1.0 / rate)
         q1.append(state.q[0])
-    return np.array(q1), safe.entry_ramp_ns * 1e-9
+    return np.array(q1), safe.entry_ramp_ns * 1e-9, ramp_step
 
 
 @pytest.mark.parametrize('rate', [250.0, 500.0, 1000.0])
 def test_hold_entered_moving_settles_and_its_ramp_keeps_the_step_bound(rate):
-    """Entering the safe hold at 0.5 m/s: joint 1 settles within a few cm, at any rate.
+    """Entering the safe hold at 0.5 m/s: joint 1 settles within 10 cm, at any rate.
 
     The ramp lasts long enough for its part of each period's change to stay within
     the step bound. The same hold slew-limited by the step bound (as tracking commands
     are) limit-cycles from stop to stop at 500 Hz: that is why the hold's feedback is
     not rate-limited.
     """
-    q1, ramp = hold_entered_moving(rate, 0.5, slew_limited=False)
+    q1, ramp, ramp_step = hold_entered_moving(rate, 0.5, slew_limited=False)
     settled = q1[len(q1) // 2:]
-    assert np.ptp(settled) < 1e-4 and abs(q1 - 0.25).max() < 0.05
-    assert ramp >= 0.05
+    assert np.ptp(settled) < 1e-4 and abs(q1 - 0.25).max() < 0.1  # 0.5 m/s: its limit
+    assert ramp >= 0.05 and ramp_step <= 1.0 + 1e-9
     if rate == 500.0:
-        cycling, _ = hold_entered_moving(rate, 0.5, slew_limited=True)
+        cycling, _, _ = hold_entered_moving(rate, 0.5, slew_limited=True)
         assert np.ptp(cycling[len(cycling) // 2:]) > 0.3

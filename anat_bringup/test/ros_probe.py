@@ -413,6 +413,7 @@ def battery(out: str) -> None:
 
     For each case, writes the target node's counter in its last report before and its
     first report after (diagnostics come at 1 Hz), that report's level and message,
+    every report of that node in the 1.1 s after it (a transient ERROR may come first),
     and the efforts commanded and applied meanwhile; at the end, every node's last
     report. The loop's publishers use the default profile, as ``ros2 topic pub`` does
     (its best-effort subscriptions hear a reliable publisher); the references' are
@@ -423,6 +424,8 @@ def battery(out: str) -> None:
     commanded: list[list[float]] = []
     applied: list[list[float]] = []
 
+    messages: list[tuple[float, str, int, str]] = []  # (arrival, node, level, message)
+
     def on_diagnostics(msg: DiagnosticArray) -> None:
         for status in msg.status:
             level = (int.from_bytes(status.level, 'little')
@@ -430,6 +433,7 @@ def battery(out: str) -> None:
             key = status.name.rsplit('/', 1)[-1]
             reports[key] = (time.monotonic(), {kv.key: kv.value for kv in status.values},
                             level, status.message)
+            messages.append((time.monotonic(), key, level, status.message))
 
     velocities: list[list[float]] = []
 
@@ -484,7 +488,11 @@ def battery(out: str) -> None:
             spin_for(0.05)
         sent = time.monotonic()
         after = report_after(target, sent + 0.05)
+        spin_for(max(0.0, sent + 1.1 - time.monotonic()))  # the next 1 Hz report too
+        said = [(level, text) for t, key, level, text in messages
+                if key == target and t > sent]
         results.append({
+            'reports': said,
             'case': case, 'target': target, 'counter': counter,
             'before': None if before is None else before[1].get(counter),
             'after': None if after is None else after[1].get(counter),

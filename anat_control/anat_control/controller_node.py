@@ -46,7 +46,7 @@ from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import EVENT_QOS, LATCHED_QOS, RECORD_QOS, REFERENCE_QOS, STATE_QOS
-from anat_ros_util.stamps import NS_PER_S, set_stamp, stamp_refusal, steady_ns
+from anat_ros_util.stamps import NS_PER_S, QueueLag, set_stamp, stamp_refusal, steady_ns
 from anat_ros_util.throttle import KindThrottle, RecentReport
 
 
@@ -72,6 +72,7 @@ class ControllerNode(Node):
         self.period_ns = int(round(1e9 / self.config.rate))
         self.soft_report = RecentReport()  # what the soft limits bound last
         self.lost_reported = False  # whether the current loss of joint_states was reported
+        self.applied: np.ndarray | None = None  # [N, N.m] the drive's applied effort, newest
         # [N, N.m] the last command sent; None before the first and after a lost state
         self.last_tau: np.ndarray | None = None
         self.params.on_change(self._apply)
@@ -81,7 +82,7 @@ class ControllerNode(Node):
         self.fk_data = self.anat.model.createData()
         self.names = list(self.anat.joint_names)
         self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0,
-                       'soft_limited': 0, 'refused': 0,
+                       'soft_limited': 0, 'stale_states': 0, 'refused': 0,
                        'refused_joint_states': 0, 'refused_stamps': 0, 'refused_names': 0,
                        'refused_non_finite': 0, 'refused_invalid': 0, 'emergency_stops': 0,
                        **{f'refused_{kind}': 0 for kind in REFUSAL_KINDS}}
@@ -89,6 +90,7 @@ class ControllerNode(Node):
         self.refusal = RecentReport()  # the newest refused input, for /diagnostics
         self.limits: dict[tuple[str, ...], JointLimits] = {}  # per name order
         self.stamp_tolerance_ns = int(self.config.stamp_tolerance * 1e9)
+        self.queue_lag = QueueLag(int(self.config.state_timeout * 1e9))
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
 
@@ -122,6 +124,7 @@ class ControllerNode(Node):
                                    self.anat.model)
         self.policy.set_timeouts(int(config.state_timeout * 1e9),
                                  int(config.reference_timeout * 1e9))
+        self.queue_lag.limit_ns = int(config.state_timeout * 1e9)
         self.get_logger().info(f'gains now kp = {list(config.gains.kp)}, '
                                f'kd = {list(config.gains.kd)}')
 
@@ -132,6 +135,12 @@ class ControllerNode(Node):
             v = self.anat.reorder(list(msg.name), np.asarray(msg.velocity, dtype=float))
             if not (np.isfinite(q).all() and np.isfinite(v).all()):
                 raise InvalidInput('non-finite position or velocity', 'non_finite')
+            # The effort the drive reports applying (optional): where the safe hold
+            # ramps from after a gap or a restart.
+            applied = (self.anat.reorder(list(msg.name), np.asarray(msg.effort, dtype=float))
+                       if len(msg.effort) else None)
+            self.applied = applied if applied is not None and np.isfinite(applied).all() \
+                else None
         except (InvalidInput, ValueError, TypeError) as exc:
             # The newest good state stays; a lasting refusal ends as a lost state.
             self.counts['refused_joint_states'] += 1
@@ -144,6 +153,11 @@ class ControllerNode(Node):
         if refusal is not None:
             self.counts['refused_joint_states'] += 1
             self._refuse('stamps', 1, f'joint_states refused: {refusal}')
+            return
+        if self.config.mode == 'realtime' and self.queue_lag.stale(stamp_ns, now_ns):
+            # It waited in a queue behind a stall longer than the state timeout: it is
+            # no fresh state, however late its callback runs.
+            self.counts['stale_states'] += 1
             return
         self.lost_reported = False
         tick = self.policy.on_state(stamp_ns, q, v, now_ns)
@@ -266,8 +280,9 @@ class ControllerNode(Node):
         except InvalidInput as exc:
             self._refuse('invalid', 1, f'no command: {exc}')
             return
-        if tick.kind is TickKind.TRACK:
-            # The safe hold bounds its own ramp; its feedback is not rate-limited.
+        if tick.kind is TickKind.TRACK or self.safe.ramping(tick.t_ns):
+            # The step bound holds tracking and the hold's ramp-in; the hold's feedback
+            # is not rate-limited once it holds (a slew-limited PD limit-cycles).
             torque = limit_step(torque, self.last_tau, self.max_step)
         self.counts['ticks'] += 1
         self.last_tau = torque
@@ -307,8 +322,11 @@ class ControllerNode(Node):
             raise InvalidInput('joint_states has non-finite values')
         if tick.entered_hold or not self.safe.active:
             self.counts['holds'] += 1
-            self.safe.enter(tick.t_ns, tick.q, self.last_tau, tick.v, self.max_step,
-                            self.period_ns)
+            # Ramp from our last command, or after a gap or a restart from what the
+            # drive reports applying (its own hold), so the hold steps no more than the
+            # bound; with neither, the full hold at once.
+            start = self.last_tau if self.last_tau is not None else self.applied
+            self.safe.enter(tick.t_ns, tick.q, start, tick.v, self.max_step, self.period_ns)
             why = ('emergency stop' if tick.reason == 'emergency_stop'
                    else 'no fresh joint_reference')
             self.get_logger().warning(f'{why}: safe hold at the measured position '

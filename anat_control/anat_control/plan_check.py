@@ -151,7 +151,8 @@ class PlanChecker:
         ``max_step`` [s] is the IK's longest integration step (longer gaps are
         sub-stepped as the node does). An unreachable start is a violation of 'reach'.
         """
-        first: dict[tuple[str, str], Violation] = {}
+        lim = self.limits
+        first: list[Violation] = []  # the first of each (joint, limit)
         peak = dict.fromkeys(('velocity', 'acceleration', 'effort'), 0.0)
         if not times:
             return PlanVerdict((), 0, 0.0, peak)
@@ -160,38 +161,45 @@ class PlanChecker:
         except AnatError as exc:
             return PlanVerdict((Violation('tool', 'reach', float('nan'), 0.0, times[0], 'm',
                                           str(exc)),), 0, 0.0, peak)
+        # The path first (the CLIK is sequential), the checks after, on whole arrays.
+        k_total, n = len(times), self.model.nq
+        path = np.empty((4, k_total, n))  # q, v, a, tau per point
+        task_error = np.empty(k_total)
+        model, data, friction = self.model, self.data, self.friction
         for k, t in enumerate(times):
             if k > 0:
                 ref = self.ik.advance(ref, samples[k - 1], samples[k], t - times[k - 1],
                                       max_step)
-            self._check_point(ref, t, first, peak)
-        violations = tuple(sorted(first.values(), key=lambda v: (v.t, LIMITS.index(v.limit))))
-        return PlanVerdict(violations, len(times), times[-1] - times[0], peak)
-
-    def _check_point(self, ref: JointReference, t: float,
-                     first: dict[tuple[str, str], Violation], peak: dict[str, float]) -> None:
-        lim = self.limits
-        q, v, a = ref.q, ref.v, ref.a
-        tau = pin.rnea(self.model, self.data, q, v, a) + self.friction * v
-        for limit, value, bound in (('velocity', v, lim.v_max), ('acceleration', a, lim.a_max),
-                                    ('effort', tau, lim.effort)):
-            use = np.abs(value) / bound
-            peak[limit] = max(peak[limit], float(use.max()))
-            for i in np.flatnonzero(use > 1.0):
-                self._note(first, Violation(lim.names[i], limit, float(value[i]),
-                                            float(np.sign(value[i]) * bound[i]), t,
-                                            lim.units[i]))
-        for i in np.flatnonzero((q < lim.q_low) | (q > lim.q_high)):
-            bound = lim.q_low[i] if q[i] < lim.q_low[i] else lim.q_high[i]
-            self._note(first, Violation(lim.names[i], 'position', float(q[i]), float(bound),
-                                        t, lim.units[i]))
-        if ref.task_error > lim.task_tolerance:
-            self._note(first, Violation('tool', 'workspace', ref.task_error,
-                                        lim.task_tolerance, t, 'm'))
-
-    @staticmethod
-    def _note(first: dict[tuple[str, str], Violation], violation: Violation) -> None:
-        first.setdefault((violation.joint, violation.limit), violation)
+            path[0, k], path[1, k], path[2, k] = ref.q, ref.v, ref.a
+            path[3, k] = pin.rnea(model, data, ref.q, ref.v, ref.a)
+            task_error[k] = ref.task_error
+        path[3] += friction * path[1]
+        t_axis = np.asarray(times, dtype=float)
+        for limit, values, bound in (('velocity', path[1], lim.v_max),
+                                     ('acceleration', path[2], lim.a_max),
+                                     ('effort', path[3], lim.effort)):
+            use = np.abs(values) / bound
+            peak[limit] = float(use.max())
+            for i in np.flatnonzero((use > 1.0).any(axis=0)):
+                k = int(np.argmax(use[:, i] > 1.0))
+                value = float(values[k, i])
+                first.append(Violation(lim.names[i], limit, value,
+                                       float(np.sign(value) * bound[i]), float(t_axis[k]),
+                                       lim.units[i]))
+        q = path[0]
+        outside = (q < lim.q_low) | (q > lim.q_high)
+        for i in np.flatnonzero(outside.any(axis=0)):
+            k = int(np.argmax(outside[:, i]))
+            bound = lim.q_low[i] if q[k, i] < lim.q_low[i] else lim.q_high[i]
+            first.append(Violation(lim.names[i], 'position', float(q[k, i]), float(bound),
+                                   float(t_axis[k]), lim.units[i]))
+        over = task_error > lim.task_tolerance
+        if over.any():
+            k = int(np.argmax(over))
+            first.append(Violation('tool', 'workspace', float(task_error[k]),
+                                   lim.task_tolerance, float(t_axis[k]), 'm'))
+        violations = tuple(sorted(first, key=lambda v: (v.t, LIMITS.index(v.limit))))
+        return PlanVerdict(violations, k_total, times[-1] - times[0], peak)
 
 
 class SampledPlan:

@@ -5,9 +5,10 @@
   gravity compensation and joint damping (:class:`anat_description.hold.GravityHold`),
   never zero torque. It is ramped in from the last commanded torque over ``ramp`` [s]
   or longer: per period the torque moves by at most (tau_last - tau_hold) x period /
-  ramp (within the step bound the caller gives), plus the hold's own change. The hold's
-  feedback itself is never rate-limited: a slew-limited PD that meets a moving robot
-  limit-cycles (at 500 Hz, entering at 0.3 m/s, joint 1 went from stop to stop).
+  ramp (within the step bound the caller gives), plus the hold's own change. The caller
+  bounds each command's step while the hold ramps in (:meth:`SafeState.ramping`), not
+  after: a PD whose output is slew-limited for good limit-cycles when it meets a moving
+  robot (at 500 Hz, entering at 0.5 m/s, joint 1 went from stop to stop).
 - :class:`ResumeBlend`: on re-entry into tracking (after a hold, an e-stop reset, a lost
   state, or a restart of the controller while the reference kept moving) the reference
   the law sees starts at the measured state and joins the planned one over a quintic
@@ -90,6 +91,10 @@ class SafeState:
     def leave(self) -> None:
         """Tracking again."""
         self.entered_ns = None
+
+    def ramping(self, t_ns: int) -> bool:
+        """Whether at ``t_ns`` the hold is still ramping in from the last command."""
+        return self.entered_ns is not None and t_ns - self.entered_ns < self.entry_ramp_ns
 
     def torque(self, t_ns: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The safe torque [N, N.m] at ``t_ns`` for the measured q, v (entered first)."""

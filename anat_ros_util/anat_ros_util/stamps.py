@@ -40,3 +40,39 @@ def stamp_refusal(stamp_ns: int, now_ns: int, tolerance_ns: int) -> str | None:
         return None
     return (f'stamp {offset_ns * 1e-9:+.3f} s from this clock (tolerance '
             f'{tolerance_ns * 1e-9:g} s)')
+
+
+class QueueLag:
+    """Whether a message waited in a queue: its arrival - stamp against its recent floor.
+
+    The callback's time is the arrival a node can see; after a stall of the process a
+    message that the middleware received long ago runs with a fresh-looking arrival.
+    Its lag (callback time - stamp) then stands out above the floor of the recent lags,
+    which holds the transport time and any offset between the two clocks (other hosts).
+    A lag more than ``limit_ns`` [ns] above the lowest lag of the last ``memory_ns`` of
+    arrivals says the message is stale. The memory is arrival time, not a message
+    count, so a whole queue replayed at once cannot lift the floor; a clock that steps
+    is followed after ``memory_ns``. Pure (times are arguments).
+    """
+
+    def __init__(self, limit_ns: int, memory_ns: int = 2_000_000_000,
+                 buckets: int = 4) -> None:
+        """No lag seen yet; the floor is kept per ``memory_ns / buckets`` of arrivals."""
+        self.limit_ns = int(limit_ns)
+        self.bucket_ns = max(1, int(memory_ns) // buckets)
+        self.buckets = int(buckets)
+        self._mins: list[list[int]] = []  # [bucket, lowest lag in it], oldest first
+
+    def stale(self, stamp_ns: int, arrival_ns: int) -> bool:
+        """Note the message and say whether it waited more than the limit."""
+        lag = int(arrival_ns) - int(stamp_ns)
+        bucket = int(arrival_ns) // self.bucket_ns
+        mins = self._mins
+        while mins and mins[0][0] <= bucket - self.buckets:
+            del mins[0]
+        floor = min([lag, *(m[1] for m in mins)])
+        if mins and mins[-1][0] == bucket:
+            mins[-1][1] = min(mins[-1][1], lag)
+        else:
+            mins.append([bucket, lag])
+        return lag - floor > self.limit_ns
