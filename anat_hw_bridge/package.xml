@@ -16,6 +16,8 @@
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-serial</exec_depend>
+  <!-- cobs (PyPI, COBS framing of the microcontroller link) has no rosdep key: it comes
+       from the workspace's requirements.txt (pip). -->
 
   <test_depend>python3-pytest</test_depend>
 

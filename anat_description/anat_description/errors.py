@@ -32,7 +32,15 @@ class UnreachableTarget(AnatError):
 
 
 class ProtocolError(AnatError):
-    """A frame on the microcontroller link is malformed or fails its check."""
+    """A frame on the microcontroller link is malformed or fails its check.
+
+    ``reason`` is the NAK reason code of ``anat_hw_bridge.protocol`` (0: none).
+    """
+
+    def __init__(self, message: str = '', reason: int = 0) -> None:
+        """The message for a person; ``reason`` for the answer on the link."""
+        super().__init__(message)
+        self.reason = reason
 
 
 class InfeasibleTrajectory(AnatError):
