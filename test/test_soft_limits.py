@@ -132,3 +132,14 @@ def test_disabled_and_bad_config():
         SoftLimitConfig(k_velocity=0.0)
     with pytest.raises(ConfigError, match='soft_limit_k_position'):
         SoftLimitConfig(k_position=-1.0)
+
+
+def test_the_experiment_lap_is_unchanged_bit_for_bit(anat):
+    """On the default rectangle nothing binds: the offline run is identical without them."""
+    from anat_bringup.simulation import SimulationConfig, run_offline
+
+    on, trace_on = run_offline(anat, SimulationConfig())
+    off, trace_off = run_offline(anat, SimulationConfig(
+        soft_limits=SoftLimitConfig(enabled=False)))
+    assert on.to_dict() == off.to_dict()
+    assert np.array_equal(trace_on.tau, trace_off.tau)
