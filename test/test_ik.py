@@ -252,3 +252,26 @@ def test_step_from_a_reference_given_apart(anat):
     one, two = (ik.step(r, s.x, s.x_dot, s.x_ddot, DT) for r in (ref, apart))
     np.testing.assert_array_equal(one.q, two.q)
     np.testing.assert_array_equal(one.a, two.a)
+
+
+def test_a_clipped_reference_says_which_joint_and_which_limit(anat):
+    """A reference moving onto joint 2's limit, and one too fast: the step clips both.
+
+    ``limited`` is set and ``clipped`` names the joint and the limit (the IK node's WARN
+    carries that text); an unclipped reference names none.
+    """
+    ik = ClikIntegrator(anat)
+    q = anat.neutral()
+    q[1:] = [2.59, 0.0, 0.0, 0.0]
+    v = np.zeros(anat.nq)
+    v[1] = 1.0  # towards the upper limit of 2.6 rad: the next step passes it
+    zero = np.zeros(3)
+    ref = ik.evaluate(q, v, anat.tool_position(anat.model.createData(), q), zero, zero)
+    assert not ref.limited and ik.clipped(ref) == ''
+    x = anat.tool_position(anat.model.createData(), q)
+    clipped = ik.step(ref, x, zero, zero, 0.02)
+    assert clipped.limited
+    assert ik.clipped(clipped) == 'joint2 at its position limit 2.6000'
+    fast = ik.step(ik.evaluate(anat.neutral(), np.full(anat.nq, 3.0), x, zero, zero),
+                   x, zero, zero, 0.001)
+    assert fast.limited and 'at its velocity limit' in ik.clipped(fast)

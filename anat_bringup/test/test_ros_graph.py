@@ -42,6 +42,10 @@ SAME_KEYS = ('joints', 'max_abs_joint_error_rad', 'rms_joint_error_rad',
 OFFLINE_KEYS = tuple(k for k in SAME_KEYS if k not in ('mode', 'ticks', 'expected_ticks'))
 
 
+#: The start hold of the topic test [s].
+HOLD_S = 2.0
+
+
 def short_lap(tmp_path: Path, name: str, lap: float, start_delay: float = 0.5,
               **rectangle: object) -> Path:
     """A parameter file with a shorter rectangle (and optional other rectangle fields).
@@ -249,7 +253,9 @@ def test_every_topic_carries_what_it_says(tmp_path):
     topics time to flow.
     """
     domain = new_domain_id()
-    params = short_lap(tmp_path, 'topics', 2.0)
+    # A 2 s start hold: the probe, a best-effort reader, once saw none of a 0.5 s one (at
+    # 1.7 x real time, 0.3 s of wall clock right after the first command).
+    params = short_lap(tmp_path, 'topics', 2.0, start_delay=HOLD_S)
     box: dict[str, Any] = {}
     watcher = threading.Thread(target=lambda: box.update(seen=probe(
         domain, 'record', '20', str(tmp_path / 'seen.json'))))
@@ -323,7 +329,7 @@ def check_path(path: dict) -> None:
     assert path['header']['frame_id'] == 'base_link'
     stamps = [ns(p['header']['stamp']) for p in path['poses']]
     assert len(stamps) > 10 and bool(np.all(np.diff(stamps) >= 0))
-    assert stamps[-1] - stamps[0] == pytest.approx(4.5e9, abs=1e6)  # delay + two laps
+    assert stamps[-1] - stamps[0] == pytest.approx((HOLD_S + 4.0) * 1e9, abs=1e6)  # 2 laps
 
 
 def check_joint_reference(messages: list[dict]) -> None:
@@ -360,11 +366,11 @@ def check_effort_command(messages: list[dict], states: list[dict]) -> None:
         assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= limits)
         matched += ns(msg['header']['stamp']) in state_stamps
     assert matched > 0
-    # At rest on the reference (the 0.5 s start hold) the command carries the weight:
+    # At rest on the reference (the start hold, HOLD_S) the command carries the weight:
     # tau_1 = m g. The probe, a best-effort reader of a 1 kHz stream, may have dropped
     # some of the hold's commands, but the motion waited for it, so it saw some.
     weight = 9.81 * sum(i.mass for i in load_model().model.inertias)
-    hold = [m for m in messages if ns(m['header']['stamp']) < 500_000_000]
+    hold = [m for m in messages if ns(m['header']['stamp']) < int(HOLD_S * 1e9)]
     assert hold, 'the probe saw none of the start hold'
     assert all(m['effort'][0] == pytest.approx(weight, rel=1e-3) for m in hold)
 

@@ -360,6 +360,21 @@ class ClikIntegrator:
                 limited = True
         return self._evaluate(state, x, x_dot, x_ddot, limited)
 
+    def clipped(self, ref: JointReference) -> str:
+        """Which joints of ``ref`` sit on a limit :meth:`step` clipped them to, for a person.
+
+        A position at its URDF limit, or a velocity at its limit (the scaling puts the
+        fastest joint exactly on it); '' when none does.
+        """
+        names = self.anat.joint_names
+        at_position = (ref.q <= self._q_low) | (ref.q >= self._q_high)
+        at_velocity = (np.abs(ref.v) >= self._v_max * (1.0 - 1e-9)) & ~at_position
+        return ', '.join(
+            [f'{names[i]} at its position limit {ref.q[i]:.4f}'
+             for i in np.flatnonzero(at_position)]
+            + [f'{names[i]} at its velocity limit {ref.v[i]:.3f}'
+               for i in np.flatnonzero(at_velocity)])
+
     def advance(self, ref: JointReference, start: Sample, end: Sample, dt: float,
                 max_step: float) -> JointReference:
         """Advance ``ref`` over a gap of ``dt`` [s] from sample ``start`` to ``end``.

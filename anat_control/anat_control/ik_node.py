@@ -239,16 +239,8 @@ class IkNode(Node):
 
     def _clipped(self, ref: JointReference, t_ns: int) -> None:
         """Report a reference clipped at a joint limit: which joint, which limit, when."""
-        model = self.anat.model
-        at_position = (ref.q <= model.lowerPositionLimit) | (ref.q >= model.upperPositionLimit)
-        at_velocity = np.abs(ref.v) >= np.asarray(model.velocityLimit) * (1.0 - 1e-9)
-        parts = ([f'{self.anat.joint_names[i]} at its position limit {ref.q[i]:.4f}'
-                  for i in np.flatnonzero(at_position)]
-                 + [f'{self.anat.joint_names[i]} at its velocity limit {ref.v[i]:.3f}'
-                    for i in np.flatnonzero(at_velocity & ~at_position)])
         what = (f'IK reference clipped at t = {t_ns * 1e-9:.3f} s: '
-                + (', '.join(parts) or 'a joint at its limit')
-                + f" ({self.counts['limited']} points so far)")
+                + self.ik.clipped(ref) + f" ({self.counts['limited']} points so far)")
         self.clip.note(what, steady_ns())
         self.get_logger().warning(what, throttle_duration_sec=5.0)
 
