@@ -151,7 +151,14 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
                 bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
                 handover = takeover_step(follow, started_at)
                 assert np.all(handover <= bound), (k, handover)
-                steps = effort_steps(follow, started_at, time.monotonic())
+                # From its first report of tracking on: its tracking commands are
+                # step-bounded. (Before it, a safe hold it entered while the robot
+                # moved changes its torque as fast as its PD stops the robot, 15 N a
+                # period at 0.2 m/s: the hold's ramp is bounded, its feedback is not.)
+                tracked = min(s['rx'] for s in samples(follow) if 'name' in s
+                              and s['rx'] > started_at and CONTROLLER in s['name']
+                              and 'hierarchical control' in s['message'])
+                steps = effort_steps(follow, tracked, time.monotonic())
                 assert np.all(steps <= bound), (k, steps)
             t_kill = kill(controller)
             time.sleep(1.2)
