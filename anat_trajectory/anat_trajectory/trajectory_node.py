@@ -39,7 +39,7 @@ MAX_PLAN_POINTS = 100_000
 
 
 class RectangleTrajectoryNode(Node):
-    """Publishes workspace_reference (points) and workspace_path (latched)."""
+    """Publishes workspace_reference (points), workspace_plan and workspace_path (latched)."""
 
     def __init__(self) -> None:
         """Parameters -> config -> core -> publishers -> timer."""
