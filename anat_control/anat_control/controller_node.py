@@ -72,7 +72,7 @@ class ControllerNode(Node):
         self.period_ns = int(round(1e9 / self.config.rate))
         self.soft_report = RecentReport()  # what the soft limits bound last
         self.lost_reported = False  # whether the current loss of joint_states was reported
-        self.applied: np.ndarray | None = None  # [N, N.m] the drive's applied effort, newest
+        self.applied_msg: JointState | None = None  # the newest accepted joint_states
         # [N, N.m] the last command sent; None before the first and after a lost state
         self.last_tau: np.ndarray | None = None
         self.params.on_change(self._apply)
@@ -135,12 +135,6 @@ class ControllerNode(Node):
             v = self.anat.reorder(list(msg.name), np.asarray(msg.velocity, dtype=float))
             if not (np.isfinite(q).all() and np.isfinite(v).all()):
                 raise InvalidInput('non-finite position or velocity', 'non_finite')
-            # The effort the drive reports applying (optional): where the safe hold
-            # ramps from after a gap or a restart.
-            applied = (self.anat.reorder(list(msg.name), np.asarray(msg.effort, dtype=float))
-                       if len(msg.effort) else None)
-            self.applied = applied if applied is not None and np.isfinite(applied).all() \
-                else None
         except (InvalidInput, ValueError, TypeError) as exc:
             # The newest good state stays; a lasting refusal ends as a lost state.
             self.counts['refused_joint_states'] += 1
@@ -160,6 +154,8 @@ class ControllerNode(Node):
             self.counts['stale_states'] += 1
             return
         self.lost_reported = False
+        # The effort the drive reports applying: kept as sent, read only on a hold entry.
+        self.applied_msg = msg
         tick = self.policy.on_state(stamp_ns, q, v, now_ns)
         if tick is not None:
             self._count_or_command(tick)
@@ -325,13 +321,24 @@ class ControllerNode(Node):
             # Ramp from our last command, or after a gap or a restart from what the
             # drive reports applying (its own hold), so the hold steps no more than the
             # bound; with neither, the full hold at once.
-            start = self.last_tau if self.last_tau is not None else self.applied
+            start = self.last_tau if self.last_tau is not None else self._applied()
             self.safe.enter(tick.t_ns, tick.q, start, tick.v, self.max_step, self.period_ns)
             why = ('emergency stop' if tick.reason == 'emergency_stop'
                    else 'no fresh joint_reference')
             self.get_logger().warning(f'{why}: safe hold at the measured position '
                                       '(gravity + PD), ramped in')
         return self.safe.torque(tick.t_ns, tick.q, tick.v)
+
+    def _applied(self) -> np.ndarray | None:
+        """The effort [N, N.m] the drive reported applying, if its state carried one."""
+        msg = self.applied_msg
+        if msg is None or not len(msg.effort):
+            return None
+        try:
+            applied = self.anat.reorder(list(msg.name), np.asarray(msg.effort, dtype=float))
+        except (InvalidInput, ValueError, TypeError):
+            return None
+        return applied if np.isfinite(applied).all() else None
 
     def _diagnose(self) -> None:
         report = self.monitor.report()
