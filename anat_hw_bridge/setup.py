@@ -23,6 +23,8 @@ setup(
     entry_points={
         'console_scripts': [
             'anat_mock_plant = anat_hw_bridge.mock_plant_node:main',
+            'anat_serial_bridge = anat_hw_bridge.serial_bridge_node:main',
+            'anat_mcu_emulator = anat_hw_bridge.mcu_emulator:cli',
         ],
     },
 )

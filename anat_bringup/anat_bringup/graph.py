@@ -22,6 +22,7 @@ from anat_control.ik_params import IK_SPEC
 from anat_description.errors import ConfigError
 from anat_description.model import AnatModel
 from anat_hw_bridge.mock_plant_params import MOCK_PLANT_SPEC
+from anat_hw_bridge.serial_bridge_params import SERIAL_BRIDGE_SPEC
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.param_files import node_parameters, read_parameter_file
 from anat_ros_util.params import NodeSpec
@@ -65,6 +66,11 @@ NODES: tuple[GraphNode, ...] = (
               TRAJECTORY_SPEC),
 )
 PLANT, CONTROLLER, IK, TRAJECTORY = (n.name for n in NODES)
+#: The hardware link, which takes the mock plant's place in front of a microcontroller
+#: (the emulator's or the robot's).
+SERIAL_BRIDGE = GraphNode('anat_serial_bridge', 'anat_hw_bridge', 'anat_serial_bridge',
+                          'anat_hw_bridge.serial_bridge_node', 'SerialBridgeNode',
+                          SERIAL_BRIDGE_SPEC)
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,11 @@ import os
 import signal
 import subprocess
 import sys
-from collections.abc import Iterator, Sequence
+import time
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 HERE = Path(__file__).resolve().parent
 _IDS = itertools.count()
@@ -116,3 +118,51 @@ def leftover_processes(marker: str) -> list[str]:
         if marker in args:
             found.append(args)
     return found
+
+
+# The follow probe's lines (ros_probe.py follow) ----------------------------------
+def samples(path: Path) -> list[dict[str, Any]]:
+    """The probe's lines so far (a last line still being written is left out)."""
+    out = []
+    if not path.is_file():  # the probe has not opened it yet
+        return out
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            pass
+    return out
+
+
+def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:
+    """Poll ``condition`` until it holds; fail naming ``what`` after ``timeout`` [s]."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
+
+
+def status_since(path: Path, node: str, since: float, text: str,
+                 level: int | None = None) -> bool:
+    """Whether ``node`` reported a status containing ``text`` (at ``level``) after ``since``.
+
+    By when the probe's middleware received it (``rx``): the probe itself may stall.
+    """
+    return any(s['rx'] > since and node in s['name'] and text in s['message']
+               and (level is None or s['level'] == level)
+               for s in samples(path) if 'name' in s)
+
+
+def joint1_after(path: Path, since: float, until: float) -> list[float]:
+    """The true position of joint 1 [m] received between the two monotonic times."""
+    return [s['q'][0] for s in samples(path) if 'q' in s and since <= s['rx'] <= until]
+
+
+def kill(proc: subprocess.Popen) -> float:
+    """kill -9 the process group; the monotonic time of the kill."""
+    t = time.monotonic()
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10.0)
+    return t

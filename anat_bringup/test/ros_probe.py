@@ -232,8 +232,10 @@ def estop_topic() -> None:
     node.destroy_node()
 
 
-def follow(out: str) -> None:
-    """Write each true state, command and diagnostics status as a JSON line, flushed.
+def follow(out: str, state_topic: str = 'anat_mock_plant/true_joint_states') -> None:
+    """Write each state, command and diagnostics status as a JSON line, flushed.
+
+    The states are ``state_topic``'s: by default the mock plant's true state.
 
     Every line carries ``t``, when this probe's callback ran, and ``rx``, when its
     middleware received the message, both on CLOCK_MONOTONIC, which every process of
@@ -269,8 +271,8 @@ def follow(out: str) -> None:
                                 'c': list(msg.effort)}) + '\n')
             f.flush()
 
-        node.create_subscription(JointState, 'anat_mock_plant/true_joint_states', on_state,
-                                 100)
+        node.create_subscription(JointState, state_topic, on_state, QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))  # matches either
         node.create_subscription(JointState, 'effort_command', on_command, QoSProfile(
             depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
         node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
@@ -526,7 +528,7 @@ def main() -> None:
         elif command == 'estop_topic':
             estop_topic()
         elif command == 'follow':
-            follow(sys.argv[2])
+            follow(*sys.argv[2:4])
         elif command == 'battery':
             battery(sys.argv[2])
         else:

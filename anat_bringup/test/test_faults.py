@@ -8,14 +8,10 @@ test lines them up with the moment it killed a node.
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import time
-from collections.abc import Callable
 from contextlib import ExitStack
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -24,7 +20,18 @@ import yaml
 from anat_bringup.graph import CONTROLLER, IK, NODES, PLANT, plan_graph
 from anat_description.model import load_model
 
-from ros_helpers import HERE, new_domain_id, node_args, probe, started
+from ros_helpers import (
+    HERE,
+    joint1_after,
+    kill,
+    new_domain_id,
+    node_args,
+    probe,
+    samples,
+    started,
+    status_since,
+    wait_for,
+)
 
 RATE = 500.0  # [Hz] light enough for a loaded CI machine, one process per node
 COMMAND_TIMEOUT = 0.1  # [s] the plant's default
@@ -49,57 +56,13 @@ def graph_files(tmp_path: Path, reaction: str) -> list[str]:
     return ['--params-file', str(laps), '--params-file', str(generated)]
 
 
-def samples(path: Path) -> list[dict[str, Any]]:
-    """The probe's lines so far (a last line still being written is left out)."""
-    out = []
-    for line in path.read_text().splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            pass
-    return out
-
-
-def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:
-    """Poll ``condition`` until it holds; fail naming ``what`` after ``timeout`` [s]."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return
-        time.sleep(0.1)
-    raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
-
-
-def status_since(path: Path, node: str, since: float, text: str,
-                 level: int | None = None) -> bool:
-    """Whether ``node`` reported a status containing ``text`` (at ``level``) after ``since``.
-
-    By when the probe's middleware received it (``rx``): the probe itself may stall.
-    """
-    return any(s['rx'] > since and node in s['name'] and text in s['message']
-               and (level is None or s['level'] == level)
-               for s in samples(path) if 'name' in s)
-
-
-def joint1_after(path: Path, since: float, until: float) -> list[float]:
-    """The true position of joint 1 [m] received between the two monotonic times."""
-    return [s['q'][0] for s in samples(path) if 'q' in s and since <= s['rx'] <= until]
-
-
-def kill(proc: subprocess.Popen) -> float:
-    """kill -9 the process group; the monotonic time of the kill."""
-    t = time.monotonic()
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait(timeout=10.0)
-    return t
-
-
 def start_tracking(stack: ExitStack, args: list[str], domain: int, follow: Path, log: Path,
                    deaf: list[str]) -> tuple[subprocess.Popen, float]:
     """Start a controller and wait until it tracks; its process and its start time.
 
-    A controller that has heard no joint_states 30 s after its start (it says 'waiting
-    for joint_states') is killed and started again, once, and noted in ``deaf``: on
+    A controller that has not reported tracking 60 s after its start (the first start
+    waits for the IK's check of a 200 s plan, 16 s on a loaded machine) is killed and
+    started again, once, and noted in ``deaf``: on
     Fast DDS, after several kill -9 in a row, a restarted node sometimes never receives
     the plant's topic (over shared memory and over UDPv4 alike). The safety the test
     checks does not depend on it: the drive holds meanwhile.
@@ -109,7 +72,7 @@ def start_tracking(stack: ExitStack, args: list[str], domain: int, follow: Path,
         proc = stack.enter_context(started(args, domain, log.with_suffix(f'.{attempt}.log')))
         try:
             wait_for(lambda since=started_at: status_since(
-                follow, CONTROLLER, since, 'hierarchical control'), 30.0, f'{log.stem} to track')
+                follow, CONTROLLER, since, 'hierarchical control'), 60.0, f'{log.stem} to track')
             return proc, started_at
         except AssertionError:
             heard = not status_since(follow, CONTROLLER, started_at, 'waiting for joint_states')
@@ -183,14 +146,17 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
 
 
 def effort_steps(path: Path, since: float, until: float) -> np.ndarray:
-    """Per joint, the largest change from one effort_command to the next.
+    """Per joint, the largest change from one effort_command to the next, per period.
 
-    (The applied torque may step by several of these when commands bunch up behind a
-    stall of the loop: the plant applies the newest.)
+    Each command answers one state (its stamp); on a loaded machine the probe misses
+    some, so the change between two it saw is divided by the periods between their
+    stamps. (The applied torque may step by several of these when commands bunch up
+    behind a stall of the loop: the plant applies the newest.)
     """
-    efforts = np.array([s['c'][:5] for s in samples(path)
-                        if 'c' in s and since <= s['rx'] <= until])
-    return np.abs(np.diff(efforts, axis=0)).max(axis=0)
+    seen = [s for s in samples(path) if 'c' in s and since <= s['rx'] <= until]
+    efforts = np.array([s['c'][:5] for s in seen])
+    periods = np.maximum(1.0, np.round(np.diff([s['t'] for s in seen]) * RATE))
+    return (np.abs(np.diff(efforts, axis=0)) / periods[:, None]).max(axis=0)
 
 
 def takeover_step(path: Path, since: float) -> np.ndarray:

@@ -301,7 +301,8 @@ class FrameDecoder:
     A frame ends at each 0x00. A run longer than MAX_FRAME without one is discarded up
     to the next delimiter (a resync); a frame that fails COBS, its CRC, its length or
     its type is counted and dropped, with the reason kept in ``last_error``. ``n`` is
-    the number of joints (None until the handshake: only HELLO and IDENT decode).
+    the number of joints (None until the handshake: only HELLO and IDENT decode; an
+    IDENT sets it).
     """
 
     def __init__(self, n: int | None = None) -> None:
@@ -311,6 +312,9 @@ class FrameDecoder:
         self.discarding = False
         self.counts = DecoderCounts()
         self.last_error: ProtocolError | None = None
+        #: (NAK reason, seq, type) of each frame refused since the owner last cleared
+        #: it: what an MCU answers with NAK.
+        self.refusals: list[tuple[int, int, int]] = []
 
     def feed(self, data: bytes) -> list[tuple[Message, int]]:
         """Decode every complete frame in the bytes so far."""
@@ -345,14 +349,20 @@ class FrameDecoder:
         try:
             decoded = decode_payload(payload, self.n)
         except ProtocolError as exc:
-            self._refuse(exc)
+            # A frame whose CRC holds names its seq and type in the refusal; a CRC
+            # failure names neither (its bytes are not to be trusted).
+            trusted = exc.reason != NAK_CRC and len(payload) >= 4
+            self._refuse(exc, (payload[1], payload[0]) if trusted else (0, 0))
             return None
         self.counts.frames += 1
+        if isinstance(decoded[0], Ident) and self.n is None:
+            self.n = len(decoded[0].joints)  # the frames after it in the same read decode
         return decoded
 
-    def _refuse(self, exc: ProtocolError) -> None:
+    def _refuse(self, exc: ProtocolError, header: tuple[int, int] = (0, 0)) -> None:
         if exc.reason == NAK_CRC:
             self.counts.crc_errors += 1
         else:
             self.counts.refused += 1
         self.last_error = exc
+        self.refusals.append((exc.reason or NAK_LENGTH, *header))

@@ -51,7 +51,10 @@ def run_nodes(factories: Sequence[tuple[str, Callable[[], Node]]],
     label = factories[0][0] if factories else 'anat'
     try:
         check_priority(priority)
-        warnings = apply_affinity(parse_cpus(cpus) if cpus else ())
+        cpu_set = parse_cpus(cpus) if cpus else ()
+        # Without a priority the whole process keeps to its CPUs (every thread inherits
+        # them); with one, only the spinning thread does (below), see scheduling.
+        warnings = apply_affinity(cpu_set) if priority == 0 else []
     except AnatError as exc:
         print(f'[FATAL] [{label}]: {exc}', file=sys.stderr, flush=True)
         return 2
@@ -74,7 +77,8 @@ def run_nodes(factories: Sequence[tuple[str, Callable[[], Node]]],
         gc.collect()
         gc.freeze()
         spinner = make_executor(executor)
-        for warning in apply_priority(priority):
+        late = apply_affinity(cpu_set) + apply_priority(priority) if priority else []
+        for warning in late:
             print(f'[WARN] [{label}]: {warning}', file=sys.stderr, flush=True)
         spin(spinner, nodes, stop)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -1,0 +1,132 @@
+"""The serial bridge on real DDS and a real pty: controller -> bridge -> emulator -> bridge.
+
+Separate processes (the emulator is a chip of its own), localhost-only DDS, every
+process stopped by its pid when the test ends, passed or failed.
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import ExitStack
+from pathlib import Path
+
+import yaml
+
+from ros_helpers import (
+    HERE,
+    joint1_after,
+    kill,
+    new_domain_id,
+    node_args,
+    samples,
+    started,
+    status_since,
+    wait_for,
+)
+
+BRIDGE = 'anat_serial_bridge'
+PERIOD_US = 2000  # 500 Hz: light enough for a loaded CI machine
+
+
+def params_file(tmp_path: Path, link: Path) -> Path:
+    """The bridge on ``link``; the controller at the MCU's rate, on arrival of states."""
+    path = tmp_path / 'params.yaml'
+    path.write_text(yaml.safe_dump({
+        '/**/anat_serial_bridge': {'ros__parameters': {'port': str(link),
+                                                       'reconnect_period': 0.2}},
+        '/**/anat_controller': {'ros__parameters': {'rate': 1e6 / PERIOD_US}}}))
+    return path
+
+
+def emulator_args(link: Path) -> list[str]:
+    """The emulator in real time at 500 Hz on a pty linked at ``link``."""
+    return ['-m', 'anat_hw_bridge.mcu_emulator', '--link', str(link), '--period-us',
+            str(PERIOD_US)]
+
+
+def wait_link(link: Path, timeout: float = 30.0) -> None:
+    """Until the emulator's pty is linked at ``link``."""
+    wait_for(link.exists, timeout, f'the emulator to link {link}')
+
+
+def states_between(path: Path, since: float, until: float) -> int:
+    """How many joint_states the probe received between the two monotonic times."""
+    return len(joint1_after(path, since, until))
+
+
+def test_bridge_closes_the_loop_and_survives_losing_the_controller_and_the_port(tmp_path):
+    """The controller's safe hold through the link; a killed controller; a lost pty.
+
+    - The controller (no reference: its safe hold, gravity + PD) commands the emulated
+      MCU through the bridge: the bridge reports the link up with torque enabled, and
+      joint 1 (63 N of weight) stays within 1 mm.
+    - kill -9 the controller: the bridge sends the safe output and says so; the MCU's
+      drive holds joint 1 within 1 mm.
+    - kill -9 the emulator: the bridge reports the lost port as an ERROR, and
+      joint_states stops. A new emulator on the same path: the bridge reopens it,
+      handshakes and drives it again once a fresh command arrives.
+    """
+    domain = new_domain_id()
+    link = tmp_path / 'mcu'
+    params = params_file(tmp_path, link)
+    follow = tmp_path / 'follow.jsonl'
+    with ExitStack() as stack:
+        stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow),
+                                     'joint_states'], domain, tmp_path / 'probe.log'))
+        time.sleep(1.5)  # the probe is up before the nodes announce themselves
+        emulator = stack.enter_context(started(emulator_args(link), domain,
+                                               tmp_path / 'emulator_0.log'))
+        wait_link(link)
+        t0 = time.monotonic()
+        stack.enter_context(started(node_args('anat_hw_bridge.serial_bridge_node',
+                                              '--params-file', str(params)), domain,
+                                    tmp_path / 'bridge.log'))
+        wait_for(lambda: status_since(follow, BRIDGE, t0, 'torque disabled'), 60.0,
+                 'the bridge to handshake (torque disabled until a command)')
+        controller = stack.enter_context(started(node_args(
+            'anat_control.controller_node', '--params-file', str(params)), domain,
+            tmp_path / 'controller_0.log'))
+        wait_for(lambda: status_since(follow, BRIDGE, time.monotonic() - 1.5, 'link up')
+                 and not status_since(follow, BRIDGE, time.monotonic() - 1.5,
+                                      'torque disabled'), 60.0, 'torque enabled')
+        time.sleep(2.0)  # the controller's hold takes over from the drive's (0.7 mm)
+        held = joint1_after(follow, time.monotonic() - 1.0, time.monotonic())
+        assert len(held) > 100 and max(held) - min(held) < 1e-3, (len(held), held[:3])
+
+        # The controller dies: the safe output, and the drive holds.
+        t_kill = kill(controller)
+        wait_for(lambda: 'safe output sent' in (tmp_path / 'bridge.log').read_text(), 10.0,
+                 'the bridge to send the safe output')
+        time.sleep(1.0)
+        after = joint1_after(follow, t_kill + 0.2, time.monotonic())
+        assert len(after) > 100 and max(after) - min(after) < 1e-3, (min(after), max(after))
+        assert status_since(follow, BRIDGE, t_kill, 'torque disabled')
+
+        # The port dies: reported, and joint_states stops.
+        controller = stack.enter_context(started(node_args(
+            'anat_control.controller_node', '--params-file', str(params)), domain,
+            tmp_path / 'controller_1.log'))
+        t_lost = kill(emulator)
+        wait_for(lambda: status_since(follow, BRIDGE, t_lost, 'no link', level=2), 10.0,
+                 'the bridge to report the lost port')
+        time.sleep(1.0)
+        assert states_between(follow, t_lost + 0.3, time.monotonic()) == 0
+        assert 'lost' in (tmp_path / 'bridge.log').read_text()
+
+        # It comes back: reconnected, handshaken, driven again by the fresh commands.
+        link.unlink(missing_ok=True)
+        t_back = time.monotonic()
+        stack.enter_context(started(emulator_args(link), domain,
+                                    tmp_path / 'emulator_1.log'))
+        wait_for(lambda: 'reconnected' in (tmp_path / 'bridge.log').read_text(), 30.0,
+                 'the bridge to reconnect')
+        wait_for(lambda: status_since(follow, BRIDGE, time.monotonic() - 1.5, 'link up')
+                 and not status_since(follow, BRIDGE, time.monotonic() - 1.5,
+                                      'torque disabled'), 30.0, 'torque enabled again')
+        time.sleep(2.0)
+        assert states_between(follow, t_back, time.monotonic()) > 100
+        held = joint1_after(follow, time.monotonic() - 1.0, time.monotonic())
+        assert max(held) - min(held) < 1e-3
+        # The link's figures are in /diagnostics (a status line per report).
+        assert any(s['name'].endswith(BRIDGE) for s in samples(follow) if 'name' in s)
+        del controller

@@ -1,0 +1,169 @@
+"""anat_mcu_emulator over a real pty, spoken to with pyserial as the bridge will."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import serial
+
+from anat_description.model import load_model
+from anat_hw_bridge import protocol as p
+
+ANAT = load_model()
+
+
+@contextmanager
+def emulator(tmp_path: Path, *options: str) -> Iterator[tuple[subprocess.Popen, Path]]:
+    """The emulator on a pty linked at tmp_path/mcu; stopped (by pid) at the end."""
+    link = tmp_path / 'mcu'
+    log = open(tmp_path / 'emulator.log', 'w')
+    proc = subprocess.Popen([sys.executable, '-m', 'anat_hw_bridge.mcu_emulator', '--link',
+                             str(link), *options], stdout=log, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 30.0
+        while not link.exists():
+            assert proc.poll() is None and time.monotonic() < deadline, \
+                (tmp_path / 'emulator.log').read_text()
+            time.sleep(0.05)
+        yield proc, link
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        log.close()
+
+
+class Host:
+    """The host's end: pyserial on the pty, the codec, a decoder."""
+
+    def __init__(self, link: Path, baud: int = 1_000_000) -> None:
+        """Open ``link`` at ``baud``."""
+        self.port = serial.serial_for_url(str(link), baudrate=baud, timeout=0.05)
+        self.decoder = p.FrameDecoder(None)
+        self.seq = 0
+        self.pending: list[p.Message] = []  # read by handshake(), not yet returned
+
+    def send(self, msg: p.Message) -> None:
+        """Encode and write ``msg`` with the next seq."""
+        self.port.write(p.encode(msg, self.seq))
+        self.seq = (self.seq + 1) & 0xFF
+
+    def read(self, until: float, want: type | None = None) -> list[p.Message]:
+        """Frames until ``until`` s from now (or the first of type ``want``)."""
+        out, self.pending = self.pending, []
+        deadline = time.monotonic() + until
+        while time.monotonic() < deadline:
+            out += [m for m, _ in self.decoder.feed(self.port.read(4096))]
+            if want is not None and any(isinstance(m, want) for m in out):
+                break
+        return out
+
+    def handshake(self) -> p.Ident:
+        """HELLO -> IDENT; what came after it is kept for the next read."""
+        self.send(p.Hello())
+        got = self.read(5.0, p.Ident)
+        ident = [m for m in got if isinstance(m, p.Ident)]
+        assert ident, 'no IDENT'
+        self.pending = got[got.index(ident[0]) + 1:]
+        return ident[0]
+
+
+def torque_counts(ident: p.Ident, tau: np.ndarray) -> tuple[int, ...]:
+    """``tau`` [N, N.m] in the fixed point IDENT announces."""
+    return tuple(int(round(t / (j.torque_lsb * 1e-6)))
+                 for t, j in zip(tau, ident.joints, strict=True))
+
+
+def gravity(q: np.ndarray) -> np.ndarray:
+    """The model's gravity torque at ``q`` [N, N.m]."""
+    return pin.computeGeneralizedGravity(ANAT.model, ANAT.model.createData(), q).copy()
+
+
+def joint1(state: p.State, ident: p.Ident) -> float:
+    """Joint 1 [m] from its encoder count."""
+    return state.joints[0].count / ident.joints[0].counts_per_unit
+
+
+def test_lockstep_one_tick_per_command_over_a_pty(tmp_path):
+    """Lockstep: the start's STATE after IDENT, then one STATE per COMMAND, in order."""
+    with emulator(tmp_path, '--mode', 'lockstep', '--ideal') as (proc, link):
+        host = Host(link)
+        ident = host.handshake()
+        assert ident.period_us == 1000 and len(ident.joints) == ANAT.nq
+        first = [m for m in host.read(5.0, p.State) if isinstance(m, p.State)]
+        assert first and first[0].tick == 0
+        q0 = joint1(first[0], ident)
+        tau = torque_counts(ident, gravity(ANAT.neutral()))
+        ticks = []
+        for k in range(200):
+            host.send(p.Command(p.ENABLE, tau))
+            got = [m for m in host.read(5.0, p.State) if isinstance(m, p.State)]
+            assert len(got) == 1, (k, got)
+            ticks.append((got[0].tick, got[0].command_seq))
+            assert got[0].status & p.ST_ENABLED
+        assert ticks == [(k + 1, (k + 1) & 0xFF) for k in range(200)]  # seq 0 was HELLO
+        # Gravity compensated: joint 1 stays within 1 mm over 0.2 s.
+        assert abs(joint1(got[0], ident) - q0) < 1e-3
+        # A garbled frame is answered with a NAK, and the next good one still works.
+        host.port.write(b'\x05\x10\xff\xff\xff\x00')
+        host.send(p.Command(p.ENABLE, tau))
+        got = host.read(5.0, p.State)
+        assert any(isinstance(m, p.Nak) for m in got)
+        assert [m.tick for m in got if isinstance(m, p.State)] == [201]
+    assert proc.returncode == 0 and not link.exists()
+
+
+def test_realtime_paces_its_output_at_the_baud_rate(tmp_path):
+    """1 kHz ticks at 115200 baud: a 53-byte STATE takes 4.6 ms, so at most 217 a second.
+
+    The count is bounded from above by the wire (it does not depend on how fast this
+    machine is); the emulator says how many it dropped.
+    """
+    with emulator(tmp_path, '--mode', 'realtime', '--baud', '115200') as (proc, link):
+        host = Host(link, 115200)
+        host.handshake()
+        host.read(0.3)
+        got = host.read(1.0)
+    states = [m for m in got if isinstance(m, p.State)]
+    limit = 115200 / (10 * p.wire_size(p.STATE, ANAT.nq))
+    assert 0 < len(states) <= 1.05 * limit, (len(states), limit)
+    ticks = [s.tick for s in states]
+    assert ticks == sorted(ticks) and ticks[-1] - ticks[0] > 2 * len(states)  # ticks dropped
+
+
+def test_realtime_watchdog_holds_when_the_host_stops(tmp_path):
+    """Commands for 0.5 s, then silence: the watchdog's FAULT 4 and hold within 1 mm."""
+    with emulator(tmp_path, '--mode', 'realtime', '--period-us', '2000') as (proc, link):
+        host = Host(link)
+        ident = host.handshake()
+        tau = torque_counts(ident, gravity(ANAT.neutral()))
+        deadline = time.monotonic() + 0.5
+        last: p.State | None = None
+        while time.monotonic() < deadline:
+            host.send(p.Command(p.ENABLE, tau))
+            states = [m for m in host.read(0.004) if isinstance(m, p.State)]
+            last = states[-1] if states else last
+        assert last is not None and last.status & p.ST_ENABLED
+        q_loss = joint1(last, ident)
+        got = host.read(1.0)
+        faults = [m for m in got if isinstance(m, p.Fault)]
+        assert faults == [p.Fault(p.FAULT_WATCHDOG, 0xFF, 0)], faults
+        states = [m for m in got if isinstance(m, p.State)]
+        assert states[-1].status & p.ST_WATCHDOG and not states[-1].status & p.ST_ENABLED
+        assert abs(joint1(states[-1], ident) - q_loss) < 1e-3
+        os.kill(proc.pid, signal.SIGINT)
+        proc.wait(timeout=10.0)
+    assert proc.returncode == 0
