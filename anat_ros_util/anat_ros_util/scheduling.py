@@ -9,8 +9,10 @@ normal process; without the right (root, CAP_SYS_NICE or an ``rtprio`` limit in
 Only the thread that spins the executor gets the priority, once the middleware's
 threads exist (as ros2_control raises its update thread, not the DDS threads): two
 SCHED_FIFO threads on one core where one spins on a lock the other holds never come
-back, and Fast DDS threads do spin. The CPU set applies to the whole process, set
-before ``rclpy.init`` so that every thread inherits it. Pure (no rclpy).
+back, and Fast DDS threads do spin. Without a priority the CPU set applies to the whole
+process, set before ``rclpy.init`` so that every thread inherits it; with one, only the
+spinning thread is pinned: a FIFO thread that saturates its core would starve the
+normal threads beside it (the kernel lends them 5 % of the core). Pure (no rclpy).
 """
 
 from __future__ import annotations
