@@ -75,7 +75,7 @@ def test_calibration_maps_order_direction_and_offset(tmp_path):
     assert q[2] == pytest.approx(-2000 / per_rad)  # MCU joint 1 is joint3, reversed
     assert q[1] == pytest.approx(3000 / per_rad)
     command, _ = codec.command(np.array([0.0, 0.5, 0.25, 0.0, 0.0]), p.ENABLE)
-    assert command.torque[1] == -250 and command.torque[2] == 500  # 1 mN.m LSB
+    assert command.torque[1] == -250000 and command.torque[2] == 500000  # 1 uN.m LSB
 
 
 def test_handshake_refusals_say_what_disagrees(tmp_path):

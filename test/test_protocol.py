@@ -74,9 +74,9 @@ def test_every_type_round_trips_with_its_fixed_size(n):
 
 
 def test_out_of_range_fields_are_refused_by_the_encoder():
-    """A torque past i16 or a seq past u8 is an error, not a wrapped value."""
+    """A torque past i32 or a seq past u8 is an error, not a wrapped value."""
     with pytest.raises(ProtocolError, match='does not fit'):
-        p.encode(p.Command(0, (40000, 0, 0, 0, 0)), 0)
+        p.encode(p.Command(0, (2**31, 0, 0, 0, 0)), 0)
     with pytest.raises(ProtocolError, match='does not fit'):
         p.encode(p.Heartbeat(), 256)
 

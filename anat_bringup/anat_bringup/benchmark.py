@@ -10,7 +10,10 @@ Writes ``results.json`` and ``results.md`` to ``--out`` (default ``bench/``), fr
 3. loop: the closed loop in real time at 1 kHz per layout, as the plant saw it
    (periods answered on time, command latency), with the CPU of each process;
 4. rates: the highest rate each layout holds with under 1 % of its periods missed;
-5. lockstep: simulated seconds per wall-clock second, per layout.
+5. lockstep: simulated seconds per wall-clock second, per layout;
+6. serial: the link alone, a host streaming COMMANDs against ``anat_mcu_emulator`` on a
+   pty at 115200 baud and 1 Mbaud: STATE frames per second against the wire limit
+   computed from the frame sizes, and the command-to-state round trip.
 
 Timings vary run to run on a shared machine: every figure is the median of repeats
 with its spread; the cores are timed interleaved, and a ratio is the median over the
@@ -48,7 +51,7 @@ from anat_description.urdf_builder import make_urdf
 from anat_hw_bridge.plant import Plant, PlantState
 from anat_trajectory.rectangle import Rectangle, RectangleConfig
 
-SECTIONS = ('cores', 'pingpong', 'loop', 'rates', 'lockstep')
+SECTIONS = ('cores', 'pingpong', 'loop', 'rates', 'lockstep', 'serial')
 #: The floors of the issue that asked for this benchmark (as ratios where they are).
 LAW_RATIO_FLOOR = 2.0  # law (inputs checked) <= 2 x (n x one rnea)
 IK_FLOOR_US = 15.0
@@ -57,6 +60,10 @@ CHAIN30_FLOOR_US = 250.0
 ON_TIME_FLOOR = 0.995  # composed, 1 kHz
 P99_FLOOR_MS = 1.0
 LOCKSTEP_FLOOR = 1.0  # composed, simulated s per wall s
+WIRE_FLOOR = 0.9  # STATE frames per second / the wire's limit
+#: The link's runs: (baud, the MCU's tick [us]), a tick faster than the wire at both, so
+#: that the UART, not the tick, is the limit measured.
+SERIAL_RUNS = ((115200, 1000), (1_000_000, 250))
 
 
 # Cores --------------------------------------------------------------------------------
@@ -293,6 +300,91 @@ def run_lockstep(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
 
 
 # Report -------------------------------------------------------------------------------
+def serial_run(folder: Path, baud: int, period_us: int, seconds: float) -> dict[str, Any]:
+    """Stream against the emulator at ``baud``: a COMMAND answers each STATE at once."""
+    import serial
+
+    from anat_hw_bridge import protocol as p
+
+    link = folder / f'mcu_{baud}'
+    log = (folder / f'emulator_{baud}.log').open('wb')
+    proc = subprocess.Popen([sys.executable, '-m', 'anat_hw_bridge.mcu_emulator', '--link',
+                             str(link), '--baud', str(baud), '--period-us', str(period_us)],
+                            stdout=log, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 30.0
+        while not link.exists():
+            if proc.poll() is not None or time.monotonic() > deadline:
+                return {'error': 'the emulator did not start'}
+            time.sleep(0.05)
+        port = serial.serial_for_url(str(link), baudrate=baud, timeout=0.01)
+        decoder = p.FrameDecoder(None)
+        port.write(p.encode(p.Hello(), 0))
+        seq, states = 1, 0
+        sent: dict[int, float] = {}
+        trips: list[float] = []
+        zero: tuple[int, ...] = ()
+        start = None
+        while start is None or time.monotonic() - start < seconds:
+            if time.monotonic() > deadline + seconds + 10.0:
+                return {'error': 'no IDENT or no STATE'}
+            for msg, _ in decoder.feed(port.read(max(1, port.in_waiting))):
+                now = time.monotonic()
+                if isinstance(msg, p.Ident):
+                    zero = (0,) * len(msg.joints)
+                elif isinstance(msg, p.State) and zero:
+                    if start is None:
+                        start = now
+                    else:
+                        states += 1
+                    t = sent.pop(msg.command_seq, None)
+                    if t is not None:
+                        trips.append(now - t)
+                    port.write(p.encode(p.Command(0, zero), seq))  # no ENABLE: it holds
+                    sent[seq] = now
+                    seq = (seq + 1) & 0xFF
+        elapsed = time.monotonic() - start
+        port.close()
+        n = len(zero)
+        limit = baud / (10.0 * p.wire_size(p.STATE, n))
+        rate = states / elapsed
+        return {'baud': baud, 'period_us': period_us, 'joints': n,
+                'state_bytes': p.wire_size(p.STATE, n),
+                'command_bytes': p.wire_size(p.COMMAND, n), 'states_per_s': rate,
+                'wire_limit_per_s': limit, 'fraction_of_wire': rate / limit,
+                'round_trip_p50_ms': 1e3 * float(np.percentile(trips, 50)),
+                'round_trip_p99_ms': 1e3 * float(np.percentile(trips, 99)),
+                'crc_errors': decoder.counts.crc_errors}
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+
+
+def run_serial(quick: bool, folder: Path) -> list[dict[str, Any]]:
+    """The link at each of SERIAL_RUNS, medians over repeats."""
+    out = []
+    for baud, period in SERIAL_RUNS:
+        runs = [serial_run(folder, baud, period, 1.0 if quick else 3.0)
+                for _ in range(1 if quick else 3)]
+        good = [r for r in runs if 'error' not in r]
+        if not good:
+            out.append(runs[0])
+            continue
+        row = dict(good[0])
+        for key in ('states_per_s', 'fraction_of_wire', 'round_trip_p50_ms',
+                    'round_trip_p99_ms'):
+            values = [r[key] for r in good]
+            row[key] = float(np.median(values))
+            row[key + '_spread'] = [float(min(values)), float(max(values))]
+        out.append(row)
+    return out
+
+
 def machine() -> dict[str, Any]:
     """What the figures were measured on."""
     model = platform.processor()
@@ -435,10 +527,28 @@ def markdown(results: dict[str, Any]) -> str:
         floors.append(('lockstep composed >= 1.0 x real time',
                        f"{c['real_time_factor']:.2f}" if 'real_time_factor' in c else 'error',
                        c.get('real_time_factor', 0.0) >= LOCKSTEP_FLOOR))
-    lines += ['## 6. The serial link', '',
-              'Not measured yet: the serial bridge and the emulated microcontroller come with '
-              'the hardware-bridge issue; this section will show frames per second and round '
-              'trip at 115200 baud and 1 Mbaud against the wire limit.', '']
+    link = results.get('serial')
+    if link:
+        lines += ['## 6. The serial link (anat_mcu_emulator on a pty, a host streaming)', '',
+                  'The emulator paces its STATE frames at the baud rate (10 bits a byte) and '
+                  'ticks faster than the wire, so the UART is the limit; the host answers '
+                  'each STATE with a COMMAND at once. Round trip: a COMMAND sent -> the '
+                  'first STATE that echoes its seq (it waits for a tick and a frame).', '',
+                  '| baud | joints | STATE / COMMAND [B] | STATE frames/s | wire limit/s | '
+                  'of the wire | round trip p50 / p99 [ms] |',
+                  '| ---: | ---: | ---: | ---: | ---: | ---: | ---: |']
+        for r in link:
+            if 'error' in r:
+                lines.append(f"| ? | | | error: {r['error']} | | | |")
+                continue
+            lines.append(f"| {r['baud']} | {r['joints']} | {r['state_bytes']} / "
+                         f"{r['command_bytes']} | {r['states_per_s']:.0f} | "
+                         f"{r['wire_limit_per_s']:.0f} | {100 * r['fraction_of_wire']:.1f} % | "
+                         f"{r['round_trip_p50_ms']:.2f} / {r['round_trip_p99_ms']:.2f} |")
+            floors.append((f"link at {r['baud']} baud >= 90 % of the wire limit",
+                           f"{100 * r['fraction_of_wire']:.1f} %",
+                           r['fraction_of_wire'] >= WIRE_FLOOR))
+        lines.append('')
     if floors:
         lines += ['## Floors', '', '| floor | this run | |', '| --- | ---: | --- |']
         lines += [f'| {name} | {value} | {_met(ok)} |' for name, value, ok in floors]
@@ -471,6 +581,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             'loop': lambda: run_loop(args.quick, folder, domains),
             'rates': lambda: run_rates(args.quick, folder, domains),
             'lockstep': lambda: run_lockstep(args.quick, folder, domains),
+            'serial': lambda: run_serial(args.quick, folder),
         }
         for name in SECTIONS:
             if name in sections:

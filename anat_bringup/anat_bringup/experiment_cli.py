@@ -37,7 +37,15 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from anat_bringup.graph import LAYOUTS, MODES, NODES, GraphPlan, plan_graph, process_groups
+from anat_bringup.graph import (
+    ALL_NODES,
+    LAYOUTS,
+    MODES,
+    PLANTS,
+    GraphPlan,
+    plan_graph,
+    process_groups,
+)
 from anat_bringup.metrics import ErrorAccumulator, Metrics, format_table
 from anat_description.errors import AnatError, ConfigError
 from anat_description.model import AnatModel
@@ -88,11 +96,13 @@ class Recorder(Node):
     """Collects the tracking error, the tool position, the references and the true state."""
 
     def __init__(self, namespace: str, anat: AnatModel, true_state: bool,
-                 executor: str = DEFAULT_EXECUTOR) -> None:
+                 executor: str = DEFAULT_EXECUTOR, robot: str = 'anat_mock_plant') -> None:
         """Subscribe to the robot's topics under ``namespace``; spun by ``executor``.
 
         ``true_state``: also record the plant's true state and the joint reference, for
         the ``*_true_*`` figures (lockstep; in real time the extra load would cost ticks).
+        ``robot``: the node whose /diagnostics carry the loop's figures (the mock plant
+        or the bridge).
         """
         super().__init__('anat_experiment_recorder', namespace=namespace or '/')
         self.anat = anat
@@ -122,7 +132,7 @@ class Recorder(Node):
             self.create_subscription(JointTrajectory, 'joint_reference',
                                      self._on_joint_reference, DEEP_LATCHED_QOS)
         self.create_subscription(PathMsg, 'workspace_path', self._on_path, LATCHED_QOS)
-        self.plant_name = f"{namespace.rstrip('/')}/anat_mock_plant"
+        self.plant_name = f"{namespace.rstrip('/')}/{robot}"
         self.ik_name = f"{namespace.rstrip('/')}/anat_ik"
         self.ik_failure: str | None = None  # the IK's ERROR: a refused or stopped motion
         self.plant_status: dict[str, str] = {}  # the plant's newest diagnostics values
@@ -149,7 +159,11 @@ class Recorder(Node):
         for key in ('periods', 'states_sent', 'answered_on_time', 'answered_late',
                     'missed_periods', 'on_time_fraction', 'command_latency_p50_ms',
                     'command_latency_p99_ms', 'command_latency_max_ms',
-                    'command_latency_max_at_s'):
+                    'command_latency_max_at_s',
+                    # the bridge's: the link's figures
+                    'states', 'dropped_states', 'round_trip_p50_ms', 'round_trip_p99_ms',
+                    'frames_rx_per_s', 'frames_tx_per_s', 'crc_errors', 'resyncs',
+                    'clamped', 'safe_outputs', 'link_losses'):
             if key in self.plant_status:
                 out[key] = float(self.plant_status[key])
         return out
@@ -270,12 +284,16 @@ class Processes:
         self.env = env
         self.running: dict[str, subprocess.Popen[bytes]] = {}
 
-    def start(self, name: str, module: str, ros_args: list[str],
+    def start(self, name: str, module: str, ros_args: list[str] | None,
               options: Sequence[str] = ()) -> None:
-        """Start ``python -m module options --ros-args ...``, output in logs/<name>.log."""
+        """Start ``python -m module options --ros-args ...``, output in logs/<name>.log.
+
+        ``ros_args`` None: a program that is no ROS node (the emulator).
+        """
         log = (self.logs / f'{name}.log').open('wb')
+        ros = ['--ros-args', *ros_args] if ros_args is not None else []
         self.running[name] = subprocess.Popen(
-            [sys.executable, '-m', module, *options, '--ros-args', *ros_args], stdout=log,
+            [sys.executable, '-m', module, *options, *ros], stdout=log,
             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=self.env)
         log.close()
 
@@ -371,13 +389,15 @@ def run(args: argparse.Namespace) -> int:
     # The trajectory waits for the IK, this command's recorder and the user's listeners.
     if args.wait_for_listeners < 0:
         raise ConfigError(f'--wait-for-listeners {args.wait_for_listeners} must be >= 0')
+    out = Path(args.out).resolve()
+    link = out / 'mcu'  # the emulator's pty
     plan = plan_graph(args.mode, rate=args.rate, laps=args.laps, namespace=args.namespace,
-                      params_file=args.params, recorders=1 + args.wait_for_listeners)
+                      params_file=args.params, recorders=1 + args.wait_for_listeners,
+                      plant=args.plant, port=str(link) if args.plant == 'emulator' else None)
     domain, picked = choose_domain_id(args.domain_id, dict(os.environ))
     if picked:
         print(f'anat_experiment: no ROS_DOMAIN_ID set; the run uses the isolated domain '
               f'{domain} (export ROS_DOMAIN_ID={domain} to echo it)', file=sys.stderr)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     generated = out / 'generated_params.yaml'
     generated.write_text(yaml.safe_dump(plan.parameter_file(), sort_keys=False),
@@ -394,8 +414,9 @@ def run(args: argparse.Namespace) -> int:
     processes = Processes(out, env)
     rclpy.init(args=[])
     lockstep = plan.mode == 'lockstep'
-    recorder = Recorder(plan.namespace, plan.anat, true_state=lockstep,
-                        executor=args.executor)
+    # The true state is the mock plant's; a microcontroller reports what it measures.
+    recorder = Recorder(plan.namespace, plan.anat, true_state=lockstep and plan.plant == 'mock',
+                        executor=args.executor, robot=plan.robot)
     cpu: dict[str, float] = {}
     loop_cpus: tuple[int, ...] = ()
     try:
@@ -404,7 +425,9 @@ def run(args: argparse.Namespace) -> int:
         # once it hears the loop, listens too.
         # Lockstep has no deadline: no real-time priority, no core of its own.
         priority = plan.loop_priority(args.loop_priority)
-        groups = process_groups(args.layout)
+        groups = process_groups(args.layout, plan.plant)
+        if plan.plant == 'emulator':
+            failure = _start_emulator(processes, plan, link, args.actuators)
         # 'auto' pins a loop that is one process; the plant and the controller in two
         # processes on one core would wait on each other's middleware threads.
         one_loop = sum(group.runs_loop for group in groups) == 1
@@ -412,12 +435,13 @@ def run(args: argparse.Namespace) -> int:
         loop_cpus, other_cpus = ((), ()) if lockstep else split_cpus(choice)
         if other_cpus:
             os.sched_setaffinity(0, set(other_cpus))  # this command's recorder too
-        for group in groups:
+        for group in groups if failure is None else ():
             module, group_options = group.command()
             processes.start(group.name, module, ros_args, [*group_options, *group.options(
                 args.executor, priority, cpu_list(loop_cpus), cpu_list(other_cpus))])
-        failure = _wait_for_loop(recorder, processes, plan, args.startup_timeout,
-                                 args.wait_for_listeners)
+        if failure is None:
+            failure = _wait_for_loop(recorder, processes, plan, args.startup_timeout,
+                                     args.wait_for_listeners)
         if failure is None:
             cpu_before, wall_before = processes.cpu_seconds(), time.monotonic()
             failure = _record(recorder, processes, args.timeout, plan)
@@ -438,23 +462,50 @@ def run(args: argparse.Namespace) -> int:
         processes.stop()
         recorder.destroy_node()
         rclpy.try_shutdown()
-    document = {**metrics.to_dict(), **extra, 'namespace': plan.namespace,
+    document = {**metrics.to_dict(), **extra, 'plant': plan.plant,
+                'namespace': plan.namespace,
                 'domain_id': domain, 'layout': args.layout, 'executor': args.executor,
                 'loop_priority': plan.loop_priority(args.loop_priority),
                 'loop_cpus': list(loop_cpus), 'cpu_fraction': cpu}
     if not lockstep:
         document['loop'] = recorder.loop_figures()
-    if not lockstep:  # no true-state figures in real time
+    true_state = recorder.true_sub is not None
+    if not true_state:  # none in real time, none from a microcontroller
         document = {k: v for k, v in document.items()
                     if '_true_' not in k and k not in ('true_samples', 'reference_points')}
     (out / 'metrics.json').write_text(json.dumps(document, indent=2) + '\n', encoding='utf-8')
-    print(format_table(metrics, true_state=lockstep))
+    print(format_table(metrics, true_state=true_state))
     if extra['ticks'] < extra['expected_ticks']:
         print(f"note: {extra['expected_ticks'] - extra['ticks']} of {extra['expected_ticks']} "
               'control ticks missing: the loop ran below its rate or records were lost',
               file=sys.stderr)
     print(f'metrics written to {out / "metrics.json"}')
     return 0
+
+
+def _start_emulator(processes: Processes, plan: GraphPlan, link: Path,
+                    actuators: str) -> str | None:
+    """Start ``anat_mcu_emulator`` on a pty linked at ``link``; a failure message or None.
+
+    Its own process, as the microcontroller is a chip of its own; its period is the
+    control rate's, its robot starts where the mock plant would.
+    """
+    link.unlink(missing_ok=True)
+    options = ['--mode', plan.mode, '--link', str(link), '--period-us',
+               str(int(round(1e6 / plan.rate))), '--initial-positions',
+               *(repr(q) for q in plan.q_start)]
+    if actuators == 'ideal':
+        options.append('--ideal')
+    processes.start('anat_mcu_emulator', 'anat_hw_bridge.mcu_emulator', None, options)
+    deadline = time.monotonic() + 30.0
+    while not link.exists():
+        failure = _death(processes)
+        if failure is not None:
+            return failure
+        if time.monotonic() > deadline:
+            return f'the emulator did not open its pty at {link} within 30 s'
+        time.sleep(0.05)
+    return None
 
 
 def _await_plant_report(recorder: Recorder, timeout: float = 1.5) -> None:
@@ -466,7 +517,7 @@ def _await_plant_report(recorder: Recorder, timeout: float = 1.5) -> None:
 
 def _listeners(recorder: Recorder, topic: str) -> int:
     """Subscribers of ``topic`` outside the graph and this command (a bag, an RViz, a probe)."""
-    own = {node.name for node in NODES} | {recorder.get_name()}
+    own = {node.name for node in ALL_NODES} | {recorder.get_name()}
     return sum(1 for info in recorder.get_subscriptions_info_by_topic(topic)
                if info.node_name not in own)
 
@@ -545,6 +596,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help='SCHED_FIFO priority of the processes of the loop (plant, '
                         f'controller), 1-99, 0 for none (default {DEFAULT_LOOP_PRIORITY}, '
                         "ros2_control's; without the right it warns and runs without)")
+    parser.add_argument('--plant', default='mock',
+                        help=f'the robot side of the loop: {PLANTS[0]!r} (the mock plant, '
+                        f'default), {PLANTS[1]!r} (the bridge and the emulated '
+                        'microcontroller on a pty), or a serial port / pyserial URL (the '
+                        'bridge and a real microcontroller)')
+    parser.add_argument('--actuators', default='realistic', choices=('realistic', 'ideal'),
+                        help="the emulator's actuator chain: 'realistic' (PWM, motor, current "
+                        "sensor; default) or 'ideal' (exact, to compare with the mock)")
     parser.add_argument('--out', default='out', help='folder for metrics.json and logs')
     parser.add_argument('--params', type=Path, default=None,
                         help='extra ROS parameters YAML for the nodes')

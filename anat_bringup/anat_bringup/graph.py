@@ -71,6 +71,17 @@ PLANT, CONTROLLER, IK, TRAJECTORY = (n.name for n in NODES)
 SERIAL_BRIDGE = GraphNode('anat_serial_bridge', 'anat_hw_bridge', 'anat_serial_bridge',
                           'anat_hw_bridge.serial_bridge_node', 'SerialBridgeNode',
                           SERIAL_BRIDGE_SPEC)
+BRIDGE = SERIAL_BRIDGE.name
+#: Every node the graph can hold: a robot is the mock plant or the bridge.
+ALL_NODES: tuple[GraphNode, ...] = (*NODES, SERIAL_BRIDGE)
+#: What drives the robot side of the loop (``--plant``): the mock plant, the bridge in
+#: front of the emulated microcontroller, or (any other value) the bridge on that port.
+PLANTS = ('mock', 'emulator')
+
+
+def graph_nodes(plant: str = 'mock') -> tuple[GraphNode, ...]:
+    """The graph's nodes in start order: the mock plant's place is the bridge's if not mock."""
+    return NODES if plant == 'mock' else (SERIAL_BRIDGE, *NODES[1:])
 
 
 @dataclass(frozen=True)
@@ -88,7 +99,7 @@ class ProcessGroup:
     @property
     def runs_loop(self) -> bool:
         """Whether the process runs the 1 kHz loop (the plant or the controller)."""
-        return any(node.name in (PLANT, CONTROLLER) for node in self.nodes)
+        return any(node.name in (PLANT, BRIDGE, CONTROLLER) for node in self.nodes)
 
     def options(self, executor: str, loop_priority: int = 0, loop_cpus: str = '',
                 other_cpus: str = '') -> list[str]:
@@ -112,14 +123,20 @@ class ProcessGroup:
         return self.nodes[0].module, []
 
 
-def process_groups(layout: str) -> tuple[ProcessGroup, ...]:
-    """The processes of ``layout``, in start order (see :data:`LAYOUTS`)."""
+def process_groups(layout: str, plant: str = 'mock') -> tuple[ProcessGroup, ...]:
+    """The processes of ``layout``, in start order (see :data:`LAYOUTS`).
+
+    With the bridge (``plant`` not 'mock') the bridge takes the mock plant's place: in
+    the composed layout it shares the loop's process with the controller, as a
+    ros2_control hardware interface does.
+    """
     check_layout(layout)
+    nodes = graph_nodes(plant)
     if layout == 'processes':
-        return tuple(ProcessGroup(n.name, (n,)) for n in NODES)
+        return tuple(ProcessGroup(n.name, (n,)) for n in nodes)
     if layout == 'one_process':
-        return (ProcessGroup(GRAPH_EXECUTABLE, NODES),)
-    return (ProcessGroup('anat_loop', NODES[:2]), ProcessGroup('anat_reference', NODES[2:]))
+        return (ProcessGroup(GRAPH_EXECUTABLE, nodes),)
+    return (ProcessGroup('anat_loop', nodes[:2]), ProcessGroup('anat_reference', nodes[2:]))
 
 
 @dataclass(frozen=True)
@@ -141,6 +158,12 @@ class GraphPlan:
     values: dict[str, dict[str, Any]] = field(default_factory=dict)
     motion_s: float = 0.0
     q_start: tuple[float, ...] = ()
+    plant: str = 'mock'  # see PLANTS
+
+    @property
+    def robot(self) -> str:
+        """The node on the robot side of the loop: the mock plant or the bridge."""
+        return PLANT if self.plant == 'mock' else BRIDGE
 
     @property
     def joints(self) -> tuple[str, ...]:
@@ -154,7 +177,7 @@ class GraphPlan:
 
     def config(self, node: str) -> Any:
         """The validated config ``node`` will build from its values."""
-        spec = next(n.spec for n in NODES if n.name == node)
+        spec = next(n.spec for n in ALL_NODES if n.name == node)
         return spec.config(self.values[node])
 
     def loop_priority(self, requested: int) -> int:
@@ -191,7 +214,7 @@ class GraphPlan:
         """
         user = [str(self.params_file)] if self.params_file is not None else []
         entries = []
-        for group in process_groups(layout):
+        for group in process_groups(layout, self.plant):
             options = group.options(executor, loop_priority)
             if not group.composed:
                 node = group.nodes[0]
@@ -224,23 +247,26 @@ def check_layout(layout: str) -> str:
 
 def node_named(name: str) -> GraphNode:
     """The graph node called ``name``; ConfigError listing the names otherwise."""
-    for node in NODES:
+    for node in ALL_NODES:
         if node.name == name:
             return node
-    raise ConfigError(f'node {name!r} is not one of {[n.name for n in NODES]}')
+    raise ConfigError(f'node {name!r} is not one of {[n.name for n in ALL_NODES]}')
 
 
 def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int | None = None,
                namespace: str = '', params_file: str | Path | None = None,
                recorders: int = 0,
-               extra: Mapping[str, Mapping[str, Any]] | None = None) -> GraphPlan:
+               extra: Mapping[str, Mapping[str, Any]] | None = None,
+               plant: str = 'mock', port: str | None = None) -> GraphPlan:
     """Validate the choices, read the user's parameters, and solve the start state.
 
     ``rate`` [Hz] and ``laps`` default to the parameter file's (controller rate,
     trajectory laps), else the nodes' defaults. ``recorders`` is the number of
     listeners besides the IK that the trajectory waits for before its timeline starts;
     ``extra`` maps node names to parameters that override the file's (command options).
-    Raises ConfigError (or UnreachableTarget) with the reason.
+    ``plant``: 'mock', or the bridge on ``port`` ('emulator': the emulator's pty; any
+    other value is the port itself). Raises ConfigError (or UnreachableTarget) with the
+    reason.
     """
     if mode not in MODES:
         raise ConfigError(f'mode {mode!r} must be one of {list(MODES)}')
@@ -248,7 +274,7 @@ def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int |
     files = read_parameter_file(path) if path is not None else {}
     ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
     user = {node.name: {**node_parameters(files, node.name, ns),
-                        **(extra or {}).get(node.name, {})} for node in NODES}
+                        **(extra or {}).get(node.name, {})} for node in ALL_NODES}
     rate = float(rate if rate is not None else
                  CONTROLLER_SPEC.resolve(user[CONTROLLER])['rate'])
     laps = int(laps if laps is not None else TRAJECTORY_SPEC.resolve(user[TRAJECTORY])['laps'])
@@ -262,8 +288,16 @@ def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int |
         TRAJECTORY: {'laps': laps, 'rate': rate, 'use_sim_time': sim_time,
                      'wait_for_subscribers': 1 + recorders},
     }
+    if plant != 'mock':
+        if mode == 'lockstep' or plant == 'emulator':
+            if abs(1e6 / rate - round(1e6 / rate)) > 1e-6:
+                raise ConfigError(f'rate = {rate:g} Hz: the MCU period 1e6 / rate must be a '
+                                  'whole number of microseconds')
+        overrides[BRIDGE] = {'mode': mode, 'use_sim_time': False,
+                             'port': port if port is not None else plant}
+    nodes = graph_nodes(plant)
     values = {node.name: node.spec.resolve({**user[node.name], **overrides[node.name]})
-              for node in NODES}
+              for node in (*nodes, *NODES[:1])}
     # The start configuration is solved on the plant's model, as the nodes load it.
     anat = model_from_values(values[PLANT])
     trajectory = TRAJECTORY_SPEC.build(values[TRAJECTORY])
@@ -279,6 +313,8 @@ def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int |
         q_start = tuple(float(v) for v in q)
         overrides[PLANT]['initial_positions'] = list(q_start)
         values[PLANT]['initial_positions'] = list(q_start)
+    if plant != 'mock':
+        del overrides[PLANT]  # not started: the bridge has its place
     return GraphPlan(mode, rate, laps, ns, path, anat, overrides, values,
-                     trajectory.rectangle.t_start + rectangle.duration, q_start)
+                     trajectory.rectangle.t_start + rectangle.duration, q_start, plant)
 

@@ -19,16 +19,21 @@ from collections.abc import Callable, Sequence
 
 from rclpy.node import Node
 
-from anat_bringup.graph import GRAPH_EXECUTABLE, NODES, node_named
+from anat_bringup.graph import ALL_NODES, GRAPH_EXECUTABLE, NODES, node_named
 from anat_description.errors import AnatError
 from anat_ros_util.node_main import process_options, run_nodes
 
 
 def node_factories(names: Sequence[str]) -> list[tuple[str, Callable[[], Node]]]:
-    """(name, class) of the named graph nodes, in the graph's start order."""
+    """(name, class) of the named graph nodes, in the graph's start order.
+
+    The robot side first (the mock plant or the serial bridge), then the controller, the
+    IK and the trajectory.
+    """
     wanted = [node_named(name) for name in names]
+    order = sorted(ALL_NODES, key=lambda n: 0 if n.name == 'anat_serial_bridge' else 1)
     return [(node.name, getattr(importlib.import_module(node.module), node.node_class))
-            for node in NODES if node in wanted]
+            for node in order if node in wanted]
 
 
 def main(args: Sequence[str] | None = None) -> int:
@@ -36,8 +41,9 @@ def main(args: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=GRAPH_EXECUTABLE,
                                      description=__doc__.splitlines()[0].strip('`'))
     parser.add_argument('--nodes', default=','.join(n.name for n in NODES),
-                        help='comma-separated node names (default: all, '
-                        f'{",".join(n.name for n in NODES)})')
+                        help='comma-separated node names (default: the mock-plant graph, '
+                        f'{",".join(n.name for n in NODES)}; anat_serial_bridge takes the '
+                        "mock plant's place in front of a microcontroller)")
     options = process_options(GRAPH_EXECUTABLE, args, parser)
     try:
         factories = node_factories([n for n in options.nodes.split(',') if n])

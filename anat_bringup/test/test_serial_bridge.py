@@ -14,6 +14,7 @@ import yaml
 
 from ros_helpers import (
     HERE,
+    experiment,
     joint1_after,
     kill,
     new_domain_id,
@@ -130,3 +131,55 @@ def test_bridge_closes_the_loop_and_survives_losing_the_controller_and_the_port(
         # The link's figures are in /diagnostics (a status line per report).
         assert any(s['name'].endswith(BRIDGE) for s in samples(follow) if 'name' in s)
         del controller
+
+
+def test_lockstep_through_the_pty_tracks_as_the_mock_plant_does(tmp_path):
+    """The default rectangle in lockstep: mock plant, emulator ideal, emulator realistic.
+
+    controller -> bridge -> pty -> emulator -> pty -> bridge, every tick. With the ideal
+    actuator chain the wire's fixed point (1 uN.m torques; encoder counts; 8 counts/s
+    velocities) is the only difference from the mock plant: the max joint errors agree
+    within 1e-4 rad (measured: 1e-5). With the realistic chain (PWM of 800 levels,
+    back-EMF, current sensor) it tracks within the paper's 0.075 rad (measured: 0.058 on
+    joint 5, whose drive's PWM step is 0.125 N.m).
+    """
+    domain = new_domain_id()
+    mock_run, mock = experiment(tmp_path / 'mock', domain, '--mode', 'lockstep')
+    assert mock_run.returncode == 0, mock_run.stdout + mock_run.stderr
+    ideal_run, ideal = experiment(tmp_path / 'ideal', domain, '--mode', 'lockstep',
+                                  '--plant', 'emulator', '--actuators', 'ideal')
+    assert ideal_run.returncode == 0, ideal_run.stdout + ideal_run.stderr
+    assert ideal['plant'] == 'emulator' and 'max_abs_joint_error_true_rad' not in ideal
+    assert ideal['ticks'] == ideal['expected_ticks'] == mock['ticks']
+    differences = [abs(a - b) for a, b in zip(ideal['max_abs_joint_error_rad'],
+                                              mock['max_abs_joint_error_rad'], strict=True)]
+    assert max(differences) < 1e-4, differences
+    real_run, real = experiment(tmp_path / 'real', domain, '--mode', 'lockstep',
+                                '--plant', 'emulator')
+    assert real_run.returncode == 0, real_run.stdout + real_run.stderr
+    assert max(real['max_abs_joint_error_rad']) < 0.075, real
+    # Not the mock's: the actuators quantize and saturate.
+    assert max(real['max_abs_joint_error_rad']) > 10 * max(mock['max_abs_joint_error_rad'])
+    log = (tmp_path / 'real' / 'logs' / 'anat_mcu_emulator.log').read_text()
+    assert '0 NAKs, 0 watchdog trips' in log, log
+
+
+def test_realtime_through_the_emulator_at_500hz(tmp_path):
+    """Real time at 500 Hz and 1 Mbaud, the ideal chain (the link's timing alone).
+
+    The bridge composed with the controller, the emulator in its own process. Loose
+    enough for a loaded CI machine (``make bench`` shows the figures): the cycles
+    complete (the state before each one answered in time) and the link's figures are in
+    the bridge's /diagnostics; it tracks within the paper's 0.075 rad.
+    """
+    domain = new_domain_id()
+    run, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--rate', '500',
+                              '--plant', 'emulator', '--actuators', 'ideal')
+    assert run.returncode == 0, run.stdout + run.stderr
+    loop = metrics['loop']
+    print('the link (figures, not bounds):', loop)
+    assert loop['states'] > 3000 and loop['crc_errors'] == 0, loop
+    assert loop['answered_on_time'] >= 0.5 * loop['states'], loop
+    assert 0.0 < loop['round_trip_p50_ms'] < 20.0, loop
+    assert set(metrics['cpu_fraction']) == {'anat_mcu_emulator', 'anat_loop', 'anat_reference'}
+    assert max(metrics['max_abs_joint_error_rad']) < 0.075, metrics

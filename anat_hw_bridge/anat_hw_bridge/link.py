@@ -33,7 +33,7 @@ from anat_description.model import AnatModel
 from anat_hw_bridge import protocol as p
 from anat_hw_bridge.actuator import anat_drives
 
-I16 = 32767
+I32 = 2**31 - 1
 
 
 @dataclass(frozen=True)
@@ -183,7 +183,7 @@ class LinkCodec:
         if not np.all(np.isfinite(mcu_tau)):
             raise ProtocolError(f'non-finite torque {np.asarray(tau).tolist()}: not sent')
         clamped = np.clip(mcu_tau, -self.effort_limit, self.effort_limit)
-        counts = np.clip(np.round(clamped / self.torque_lsb), -I16, I16).astype(int)
+        counts = np.clip(np.round(clamped / self.torque_lsb), -I32, I32).astype(np.int64)
         return p.Command(flags, tuple(int(c) for c in counts)), int(
             np.count_nonzero(clamped != mcu_tau))
 

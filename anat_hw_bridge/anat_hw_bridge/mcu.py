@@ -52,8 +52,8 @@ class McuConfig:
     firmware_id: int = FIRMWARE_ID
     velocity_lsb: int = 8  # [counts/s] per LSB of a reported velocity
     current_lsb: int = 1000  # [uA] per LSB of a reported current
-    prismatic_torque_lsb: int = 10000  # [uN] per LSB of a commanded force (10 mN)
-    revolute_torque_lsb: int = 1000  # [uN.m] per LSB of a commanded torque (1 mN.m)
+    prismatic_torque_lsb: int = 1  # [uN] per LSB of a commanded force
+    revolute_torque_lsb: int = 1  # [uN.m] per LSB of a commanded torque
 
     def __post_init__(self) -> None:
         """Check every field; raise ConfigError naming field, value and rule."""

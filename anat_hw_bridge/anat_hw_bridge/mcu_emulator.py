@@ -41,8 +41,10 @@ MODES = ('realtime', 'lockstep')
 class PacedWriter:
     """Writes frames to ``fd`` no faster than ``baud`` allows (10 bits a byte).
 
-    A frame that would start before the previous one has left the UART is dropped and
-    counted (``dropped``): the firmware does not queue its states. Bytes the host's
+    As the firmware's transmit buffer does: a STATE that finds the UART busy waits as
+    the newest one, and goes out when the UART is free (:meth:`flush`); a newer STATE
+    replaces it (the older is counted in ``dropped``). Answers to the host (IDENT, NAK,
+    FAULT) always go out, after what is on the wire. Bytes the host's
     side has no room for (the pty's buffer is full: the host stopped reading) are lost
     as on a UART whose receiver overflows (``overflowed``); the host resyncs at the next
     delimiter.
@@ -55,21 +57,42 @@ class PacedWriter:
         self.sent = 0
         self.dropped = 0
         self.overflowed = 0  # bytes the host had no room for
+        self.pending: bytes | None = None  # the newest STATE, waiting for the UART
 
     def write(self, frames: Sequence[bytes], now: float, droppable: bool = True) -> None:
-        """Write ``frames`` (a STATE is ``droppable``; answers to the host are not)."""
-        data = b''.join(frames)
+        """Write ``frames``; with ``droppable`` the last one is a STATE that may wait."""
+        if droppable and frames:
+            self.write(frames[:-1], now, droppable=False)
+            if self.baud and now < self.free_at:
+                self.dropped += self.pending is not None
+                self.pending = frames[-1]
+                return
+            frames = frames[-1:]
+        self._send(b''.join(frames), len(frames), now)
+
+    def flush(self, now: float) -> None:
+        """Send the waiting STATE if the UART is free.
+
+        On the wire it starts when the UART became free (the hardware shifts the next
+        byte out at once), however late this process gets to write it.
+        """
+        if self.pending is not None and now >= self.free_at:
+            data, self.pending = self.pending, None
+            self._send(data, 1, self.free_at)
+
+    def wake_at(self) -> float:
+        """When :meth:`flush` has something to do [s, monotonic] (inf: nothing waits)."""
+        return self.free_at if self.pending is not None else float('inf')
+
+    def _send(self, data: bytes, frames: int, now: float) -> None:
         if not data:
-            return
-        if self.baud and droppable and now < self.free_at:
-            self.dropped += len(frames)
             return
         try:
             written = os.write(self.fd, data)
         except BlockingIOError:
             written = 0
         self.overflowed += len(data) - written
-        self.sent += len(frames)
+        self.sent += frames
         if self.baud:
             self.free_at = max(now, self.free_at) + len(data) * 10.0 / self.baud
 
@@ -95,7 +118,8 @@ def run(mcu: Mcu, writer: PacedWriter, mode: str, stop: list[bool]) -> None:
     next_tick = time.monotonic() + period
     greeted = False
     while not stop[0]:
-        timeout = max(0.0, next_tick - time.monotonic()) if mode == 'realtime' else 0.1
+        wake = min(next_tick, writer.wake_at())
+        timeout = max(0.0, wake - time.monotonic()) if mode == 'realtime' else 0.1
         ready, _, _ = select.select([master], [], [], timeout)
         now = time.monotonic()
         if ready:
@@ -116,6 +140,7 @@ def run(mcu: Mcu, writer: PacedWriter, mode: str, stop: list[bool]) -> None:
                     writer.write(mcu.tick(), now, droppable=False)
                 elif mcu.polled:
                     writer.write([mcu.state_frame()], now, droppable=False)
+        writer.flush(now)
         if mode == 'realtime' and now >= next_tick:
             frames = mcu.tick() if mcu.ready else []
             writer.write(frames, now)

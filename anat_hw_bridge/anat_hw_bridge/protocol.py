@@ -170,7 +170,7 @@ _STATE_HEAD = struct.Struct('<BIBB')  # command seq, tick, status, fault mask
 
 def body_size(kind: int, n: int) -> int:
     """The fixed body size [bytes] of message ``kind`` for ``n`` joints."""
-    sizes = {HELLO: 1, COMMAND: 1 + 2 * n, HEARTBEAT: 0, RESET: 1,
+    sizes = {HELLO: 1, COMMAND: 1 + 4 * n, HEARTBEAT: 0, RESET: 1,
              IDENT: _IDENT_HEAD.size + _JOINT_SCALING.size * n,
              STATE: _STATE_HEAD.size + _JOINT_READING.size * n, FAULT: 4, NAK: 3}
     if kind not in sizes:
@@ -188,7 +188,7 @@ def _body(msg: Message) -> bytes:
     if isinstance(msg, Hello):
         return struct.pack('<B', msg.version)
     if isinstance(msg, Command):
-        return struct.pack(f'<B{len(msg.torque)}h', msg.flags, *msg.torque)
+        return struct.pack(f'<B{len(msg.torque)}i', msg.flags, *msg.torque)
     if isinstance(msg, Heartbeat):
         return b''
     if isinstance(msg, Reset):
@@ -262,7 +262,7 @@ def _message(kind: int, body: bytes, n: int) -> Message:
     if kind == HELLO:
         return Hello(body[0])
     if kind == COMMAND:
-        flags, *torque = struct.unpack(f'<B{n}h', body)
+        flags, *torque = struct.unpack(f'<B{n}i', body)
         return Command(flags, tuple(torque))
     if kind == HEARTBEAT:
         return Heartbeat()

@@ -102,7 +102,9 @@ class SerialBridgeNode(LifecycleNode):
         self.counts = {'states': 0, 'commands': 0, 'clamped': 0, 'refused': 0,
                        'refused_names': 0, 'refused_non_finite': 0, 'refused_stamps': 0,
                        'dropped_states': 0, 'faults': 0, 'naks': 0, 'safe_outputs': 0,
-                       'reconnects': 0, 'link_losses': 0}
+                       'reconnects': 0, 'link_losses': 0, 'answered_on_time': 0,
+                       'answered_late': 0}
+        self.answered = False  # a command went out since the newest state arrived
         self.window = {'rx': 0, 'tx': 0, 't': steady_ns()}
         self.last_fault: str | None = None
         self.create_timer(min(self.config.command_timeout, self.config.state_timeout) / 2,
@@ -293,6 +295,10 @@ class SerialBridgeNode(LifecycleNode):
             if gap == 0 and not self.lockstep:
                 return  # the same tick again: not new data
             self.counts['dropped_states'] += max(0, gap - 1)
+        if self.last_tick is not None and self.enabled:
+            # A cycle is complete when the state before this one got its command in time.
+            self.counts['answered_on_time' if self.answered else 'answered_late'] += 1
+        self.answered = False
         self.last_tick = state.tick
         self.mcu = state
         self.last_state_ns = now_ns
@@ -327,8 +333,8 @@ class SerialBridgeNode(LifecycleNode):
             self._refuse(getattr(exc, 'kind', 'names'), f'effort_command refused: {exc}')
             return
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
+        tick: int | None = None
         if self.lockstep:
-            assert self.ident is not None or self.codec is None
             period_ns = self.ident.period_us * 1000 if self.ident is not None else 0
             tick = stamp_ns // period_ns if period_ns else None
             if tick is None or tick != self.last_tick or tick == self.answered_tick:
@@ -350,13 +356,16 @@ class SerialBridgeNode(LifecycleNode):
             self.counts['clamped'] += 1
             self._report('clamped', f'effort_command beyond the URDF effort limit on '
                          f'{clamped} joint(s): clamped')
+        if tick is not None:
+            # Before the write: the next state may arrive (on the reader thread) before
+            # the write returns.
+            self.answered_tick = tick
+        self.answered = True
         seq = self._write(command)
         if seq is not None:
             self.counts['commands'] += 1
             self.enabled = True
             self.round_trip.command_sent(seq, now_ns * 1e-9)
-            if self.lockstep:
-                self.answered_tick = self.last_tick
 
     def _send_safe(self, why: str) -> None:
         """The safe output (no ENABLE, zero torque: the drive holds), reported."""
@@ -426,6 +435,9 @@ class SerialBridgeNode(LifecycleNode):
             'torque_enabled': str(self.enabled),
         })
         self.window = {'rx': 0, 'tx': 0, 't': now}
+        cycles = self.counts['answered_on_time'] + self.counts['answered_late']
+        if cycles:
+            values['on_time_fraction'] = f"{self.counts['answered_on_time'] / cycles:.5f}"
         trip = self.round_trip.percentiles()
         if trip is not None:
             values['round_trip_p50_ms'] = f'{trip[0] * 1e3:.3f}'
