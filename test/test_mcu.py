@@ -123,7 +123,7 @@ def test_realistic_velocity_is_the_count_difference_over_the_period():
 @pytest.mark.parametrize('reaction', ['hold', 'zero'])
 def test_watchdog_takes_the_command_loss_reaction_within_its_timeout(reaction):
     """Commands at gravity for 0.1 s, then silence: 50 ms later the reaction acts."""
-    m = mcu(ideal=False, on_command_loss=reaction, command_timeout=0.05)
+    m = mcu(ideal=reaction == 'zero', on_command_loss=reaction, command_timeout=0.05)
     handshake(m)
     for k in range(100):
         command(m, gravity(m.state.q), seq=k)
@@ -141,6 +141,7 @@ def test_watchdog_takes_the_command_loss_reaction_within_its_timeout(reaction):
         assert abs(m.state.q[0] - q_loss[0]) < 1e-3
     else:
         assert q_loss[0] - m.state.q[0] > 0.02  # it falls: why 'hold' is the default
+        assert not m.tau_applied.any() and not any(j.current for j in last.joints)
     # A valid command with ENABLE releases it.
     command(m, gravity(m.state.q), seq=7)
     (state,) = states(m, 1)

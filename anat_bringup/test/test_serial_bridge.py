@@ -6,6 +6,8 @@ process stopped by its pid when the test ends, passed or failed.
 
 from __future__ import annotations
 
+import os
+import signal
 import time
 from contextlib import ExitStack
 from pathlib import Path
@@ -183,3 +185,45 @@ def test_realtime_through_the_emulator_at_500hz(tmp_path):
     assert 0.0 < loop['round_trip_p50_ms'] < 20.0, loop
     assert set(metrics['cpu_fraction']) == {'anat_mcu_emulator', 'anat_loop', 'anat_reference'}
     assert max(metrics['max_abs_joint_error_rad']) < 0.075, metrics
+
+
+def test_a_silent_bridge_trips_the_mcu_watchdog_which_holds(tmp_path):
+    """SIGSTOP the bridge for 1 s: the MCU's watchdog takes its reaction ('hold').
+
+    Joint 1 is where it was when the bridge stopped (within 1 mm) once it resumes, and
+    the MCU's FAULT 4 (watchdog) shows in the bridge's log and /diagnostics.
+    """
+    domain = new_domain_id()
+    link = tmp_path / 'mcu'
+    params = params_file(tmp_path, link)
+    follow = tmp_path / 'follow.jsonl'
+    with ExitStack() as stack:
+        stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow),
+                                     'joint_states'], domain, tmp_path / 'probe.log'))
+        time.sleep(1.5)
+        stack.enter_context(started(emulator_args(link), domain, tmp_path / 'emulator.log'))
+        wait_link(link)
+        bridge = stack.enter_context(started(node_args(
+            'anat_hw_bridge.serial_bridge_node', '--params-file', str(params)), domain,
+            tmp_path / 'bridge.log'))
+        stack.enter_context(started(node_args('anat_control.controller_node',
+                                              '--params-file', str(params)), domain,
+                                    tmp_path / 'controller.log'))
+        wait_for(lambda: status_since(follow, BRIDGE, time.monotonic() - 1.5, 'link up')
+                 and not status_since(follow, BRIDGE, time.monotonic() - 1.5,
+                                      'torque disabled'), 60.0, 'torque enabled')
+        time.sleep(2.0)
+        before = joint1_after(follow, time.monotonic() - 0.5, time.monotonic())
+        os.killpg(bridge.pid, signal.SIGSTOP)
+        t_stop = time.monotonic()
+        time.sleep(1.0)
+        os.killpg(bridge.pid, signal.SIGCONT)
+        wait_for(lambda: 'FAULT code 4' in (tmp_path / 'bridge.log').read_text(), 10.0,
+                 "the MCU's watchdog FAULT")
+        wait_for(lambda: status_since(follow, BRIDGE, t_stop, 'FAULT code 4'), 10.0,
+                 'the FAULT in /diagnostics')
+        time.sleep(1.0)
+        after = joint1_after(follow, t_stop + 1.0, time.monotonic())
+        assert before and after
+        assert abs(after[0] - before[-1]) < 1e-3 and max(after) - min(after) < 1e-3, (
+            before[-1], after[0], min(after), max(after))
