@@ -49,7 +49,7 @@ def emulator(tmp_path: Path, *options: str) -> Iterator[tuple[subprocess.Popen, 
 class Host:
     """The host's end: pyserial on the pty, the codec, a decoder."""
 
-    def __init__(self, link: Path, baud: int = 1_000_000) -> None:
+    def __init__(self, link: Path | str, baud: int = 1_000_000) -> None:
         """Open ``link`` at ``baud``."""
         self.port = serial.serial_for_url(str(link), baudrate=baud, timeout=0.05)
         self.decoder = p.FrameDecoder(None)
@@ -166,4 +166,39 @@ def test_realtime_watchdog_holds_when_the_host_stops(tmp_path):
         assert abs(joint1(states[-1], ident) - q_loss) < 1e-3
         os.kill(proc.pid, signal.SIGINT)
         proc.wait(timeout=10.0)
+    assert proc.returncode == 0
+
+
+def test_lockstep_over_a_pyserial_socket_url(tmp_path):
+    """--tcp: the same frames on socket://127.0.0.1:PORT; a second host after the first."""
+    import socket as socket_
+
+    with socket_.socket() as probe:  # a free port on the loopback
+        probe.bind(('127.0.0.1', 0))
+        port = probe.getsockname()[1]
+    log = open(tmp_path / 'emulator.log', 'w')
+    proc = subprocess.Popen([sys.executable, '-m', 'anat_hw_bridge.mcu_emulator', '--mode',
+                             'lockstep', '--tcp', str(port)], stdout=log,
+                            stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 30.0
+        while 'socket://' not in (tmp_path / 'emulator.log').read_text():
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        for host_number in range(2):
+            host = Host(f'socket://127.0.0.1:{port}')
+            ident = host.handshake()
+            tau = torque_counts(ident, gravity(ANAT.neutral()))
+            first = [m for m in host.read(5.0, p.State) if isinstance(m, p.State)]
+            assert first, host_number
+            for _ in range(20):
+                host.send(p.Command(p.ENABLE, tau))
+                got = [m for m in host.read(5.0, p.State) if isinstance(m, p.State)]
+                assert len(got) == 1
+            assert got[0].tick == first[-1].tick + 20
+            host.port.close()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10.0)
+        log.close()
     assert proc.returncode == 0

@@ -183,3 +183,15 @@ def test_loop_closes_when_the_first_command_arrives():
     report = answers.report()
     assert (report.periods, report.on_time, report.late, report.missed) == (1, 1, 0, 0)
     assert report.latency_max_ms == pytest.approx(0.2)
+
+
+def test_the_age_of_an_answered_state_is_the_loops_delay_on_this_clock():
+    """age(stamp): how long ago the state stamped so went out; None for unknown stamps."""
+    answers = AnswerMonitor(1_000_000)
+    answers.published(5_000_000, 100_000_000)
+    answers.published(6_000_000, 101_000_000)
+    assert answers.age(5_000_000, 112_500_000) == 12_500_000
+    assert answers.age(6_000_000, 101_400_000) == 400_000
+    assert answers.age(7_000_000, 101_400_000) is None  # not a state it sent
+    answers.answered(6_000_000, 101_400_000)
+    assert answers.age(6_000_000, 101_500_000) is None  # answered: no longer open

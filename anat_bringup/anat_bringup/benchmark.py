@@ -240,11 +240,12 @@ def lap_file(folder: Path, lap: float) -> Path:
 
 
 def experiment(folder: Path, domains: Domains, mode: str, layout: str, rate: float,
-               lap: float) -> dict[str, Any]:
-    """One ``anat_experiment`` run; its metrics.json, or {'error'}."""
-    out = folder / f'{mode}_{layout}_{rate:g}'
+               lap: float, *extra: str) -> dict[str, Any]:
+    """One ``anat_experiment`` run (``extra``: more options); its metrics.json, or {'error'}."""
+    out = folder / '_'.join((mode, layout, f'{rate:g}', *(e.strip('-') for e in extra)))
     args = ['anat_bringup.experiment_cli', '--mode', mode, '--layout', layout, '--rate',
-            str(rate), '--laps', '1', '--params', str(lap_file(folder, lap)), '--out', str(out)]
+            str(rate), '--laps', '1', '--params', str(lap_file(folder, lap)), '--out', str(out),
+            *extra]
     env = domains.env()
     try:
         result = subprocess.run([sys.executable, '-m', *args], capture_output=True, text=True,
@@ -365,7 +366,20 @@ def serial_run(folder: Path, baud: int, period_us: int, seconds: float) -> dict[
         log.close()
 
 
-def run_serial(quick: bool, folder: Path) -> list[dict[str, Any]]:
+def run_serial(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
+    """Section 6: the link alone, then the closed loop through it.
+
+    The link at each of SERIAL_RUNS (medians over repeats); the loop through the bridge
+    and the emulator (ideal chain) in real time at 500 and 1000 Hz.
+    """
+    lap = 2.0 if quick else 8.0
+    loops = {f'{rate:g}': loop_figures(experiment(
+        folder, domains, 'realtime', 'composed', rate, lap, '--plant', 'emulator',
+        '--actuators', 'ideal')) for rate in (500.0, 1000.0)}
+    return {'link': link_runs(quick, folder), 'closed_loop': loops}
+
+
+def link_runs(quick: bool, folder: Path) -> list[dict[str, Any]]:
     """The link at each of SERIAL_RUNS, medians over repeats."""
     out = []
     for baud, period in SERIAL_RUNS:
@@ -527,7 +541,8 @@ def markdown(results: dict[str, Any]) -> str:
         floors.append(('lockstep composed >= 1.0 x real time',
                        f"{c['real_time_factor']:.2f}" if 'real_time_factor' in c else 'error',
                        c.get('real_time_factor', 0.0) >= LOCKSTEP_FLOOR))
-    link = results.get('serial')
+    serial_results: dict[str, Any] = results.get('serial') or {}
+    link = serial_results.get('link')
     if link:
         lines += ['## 6. The serial link (anat_mcu_emulator on a pty, a host streaming)', '',
                   'The emulator paces its STATE frames at the baud rate (10 bits a byte) and '
@@ -548,6 +563,27 @@ def markdown(results: dict[str, Any]) -> str:
             floors.append((f"link at {r['baud']} baud >= 90 % of the wire limit",
                            f"{100 * r['fraction_of_wire']:.1f} %",
                            r['fraction_of_wire'] >= WIRE_FLOOR))
+        lines += ['', 'The closed loop through it (`anat_experiment --plant emulator '
+                  '--actuators ideal`, real time, 1 Mbaud, the bridge composed with the '
+                  'controller, the emulator in its own process): a cycle is complete when '
+                  "the state's command went out before the next state came.", '',
+                  '| rate [Hz] | cycles complete | round trip p50 / p99 [ms] | dropped states | '
+                  'CPU per process [cores] | max joint error [rad] |',
+                  '| ---: | ---: | ---: | ---: | --- | ---: |']
+        for rate, f in serial_results['closed_loop'].items():
+            if 'on_time_fraction' not in f:
+                lines.append(f"| {rate} | error: {str(f.get('error', f))[:80]} | | | | |")
+                continue
+            cpu = ', '.join(f'{k} {v:.2f}' for k, v in f['cpu'].items())
+            lines.append(f"| {rate} | {100 * f['on_time_fraction']:.2f} % | "
+                         f"{f['round_trip_p50_ms']:.2f} / {f['round_trip_p99_ms']:.2f} | "
+                         f"{f['dropped_states']:.0f} | {cpu} | "
+                         f"{f['max_joint_error_rad']:.2e} |")
+        f500 = serial_results['closed_loop'].get('500', {})
+        ok = 'on_time_fraction' in f500
+        floors.append(('through the bridge at 500 Hz: >= 99 % of the cycles complete',
+                       f"{100 * f500['on_time_fraction']:.2f} %" if ok else 'error',
+                       f500['on_time_fraction'] >= 0.99 if ok else False))
         lines.append('')
     if floors:
         lines += ['## Floors', '', '| floor | this run | |', '| --- | ---: | --- |']
@@ -581,7 +617,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             'loop': lambda: run_loop(args.quick, folder, domains),
             'rates': lambda: run_rates(args.quick, folder, domains),
             'lockstep': lambda: run_lockstep(args.quick, folder, domains),
-            'serial': lambda: run_serial(args.quick, folder),
+            'serial': lambda: run_serial(args.quick, folder, domains),
         }
         for name in SECTIONS:
             if name in sections:

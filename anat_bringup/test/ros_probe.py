@@ -6,6 +6,7 @@
     python ros_probe.py inject SECONDS OUT.json   # bad joint_reference points; what the
                                                   # controller published and reported
     python ros_probe.py estop true|false          # call the controller's e-stop service
+    python ros_probe.py lifecycle NODE TRANSITION # a lifecycle transition; the new state
     python ros_probe.py follow OUT.jsonl          # the plant's true state and the
                                                   # diagnostics, a line each, until stopped
     python ros_probe.py battery OUT.json          # every bad input of BATTERY in turn;
@@ -211,6 +212,37 @@ def estop(on: bool) -> None:
     node.destroy_node()
 
 
+def lifecycle(node_name: str, transition: str) -> None:
+    """Ask ``node_name``'s lifecycle for ``transition`` (e.g. 'configure'); print the answer.
+
+    As ``ros2 lifecycle set NODE TRANSITION``: ChangeState on ``NODE/change_state``, then
+    GetState; JSON with the success and the state's label.
+    """
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+
+    ids = {'configure': Transition.TRANSITION_CONFIGURE,
+           'cleanup': Transition.TRANSITION_CLEANUP,
+           'activate': Transition.TRANSITION_ACTIVATE,
+           'deactivate': Transition.TRANSITION_DEACTIVATE}
+    node = Node('anat_test_lifecycle')
+    change = node.create_client(ChangeState, f'{node_name}/change_state')
+    get = node.create_client(GetState, f'{node_name}/get_state')
+    if not (change.wait_for_service(timeout_sec=20.0) and get.wait_for_service(timeout_sec=20.0)):
+        print(json.dumps({'error': 'no lifecycle services'}))
+        return
+    future = change.call_async(ChangeState.Request(transition=Transition(id=ids[transition])))
+    rclpy.spin_until_future_complete(node, future, timeout_sec=20.0)
+    changed = future.result()
+    future = get.call_async(GetState.Request())
+    rclpy.spin_until_future_complete(node, future, timeout_sec=20.0)
+    state = future.result()
+    print(json.dumps({'success': None if changed is None else bool(changed.success),
+                      'state': None if state is None else state.current_state.label,
+                      't': time.monotonic()}))
+    node.destroy_node()
+
+
 def estop_topic() -> None:
     """Publish emergency_stop true until the controller says it is latched.
 
@@ -268,6 +300,7 @@ def follow(out: str, state_topic: str = 'anat_mock_plant/true_joint_states') -> 
 
         def on_command(msg: JointState, info: dict[str, Any]) -> None:
             f.write(json.dumps({'t': time.monotonic(), 'rx': received(info),
+                                's': msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
                                 'c': list(msg.effort)}) + '\n')
             f.flush()
 
@@ -527,6 +560,8 @@ def main() -> None:
             estop(sys.argv[2] == 'true')
         elif command == 'estop_topic':
             estop_topic()
+        elif command == 'lifecycle':
+            lifecycle(sys.argv[2], sys.argv[3])
         elif command == 'follow':
             follow(*sys.argv[2:4])
         elif command == 'battery':

@@ -10,7 +10,7 @@ from ros_helpers import leftover_processes
 
 
 def test_quick_benchmark_runs_every_section(tmp_path):
-    """The quick variant: cores, ping-pong, loop, rates, lockstep; JSON and markdown.
+    """The quick variant: cores, ping-pong, loop, rates, lockstep, serial; JSON and markdown.
 
     A smoke test, not a measurement: it checks that each figure is there and sane, not
     that a floor is met (that is for ``make bench`` on a quiet machine).
@@ -38,7 +38,14 @@ def test_quick_benchmark_runs_every_section(tmp_path):
     for layout, lock in results['lockstep'].items():
         assert lock['ticks'] == lock['expected_ticks'], layout
         assert lock['real_time_factor'] > 0.1, layout
+    for run in results['serial']['link']:  # the link alone, against the wire limit
+        assert 0.0 < run['fraction_of_wire'] <= 1.1 and run['crc_errors'] == 0, run
+        assert 0.0 < run['round_trip_p50_ms'] <= run['round_trip_p99_ms'], run
+    assert [r['baud'] for r in results['serial']['link']] == [115200, 1_000_000]
+    for rate, loop in results['serial']['closed_loop'].items():  # through the bridge
+        assert 0.0 < loop['on_time_fraction'] <= 1.0, (rate, loop)
+        assert 0.0 <= loop['max_joint_error_rad'] < 3.0, (rate, loop)
     text = (out / 'results.md').read_text()
-    for heading in ('## 1.', '## 2.', '## 3.', '## 4.', '## 5.', '## Floors'):
+    for heading in ('## 1.', '## 2.', '## 3.', '## 4.', '## 5.', '## 6.', '## Floors'):
         assert heading in text
     assert not leftover_processes('anat_bench_') and not leftover_processes('pingpong_cli')

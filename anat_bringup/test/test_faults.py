@@ -155,7 +155,7 @@ def effort_steps(path: Path, since: float, until: float) -> np.ndarray:
     """
     seen = [s for s in samples(path) if 'c' in s and since <= s['rx'] <= until]
     efforts = np.array([s['c'][:5] for s in seen])
-    periods = np.maximum(1.0, np.round(np.diff([s['t'] for s in seen]) * RATE))
+    periods = np.maximum(1.0, np.round(np.diff([s['s'] for s in seen]) * RATE))
     return (np.abs(np.diff(efforts, axis=0)) / periods[:, None]).max(axis=0)
 
 

@@ -6,6 +6,7 @@ process stopped by its pid when the test ends, passed or failed.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import time
@@ -21,6 +22,7 @@ from ros_helpers import (
     kill,
     new_domain_id,
     node_args,
+    probe,
     samples,
     started,
     status_since,
@@ -227,3 +229,67 @@ def test_a_silent_bridge_trips_the_mcu_watchdog_which_holds(tmp_path):
         assert before and after
         assert abs(after[0] - before[-1]) < 1e-3 and max(after) - min(after) < 1e-3, (
             before[-1], after[0], min(after), max(after))
+
+
+def test_lifecycle_transitions_drive_the_link(tmp_path):
+    """autostart false: unconfigured until configure; activate enables, deactivate holds.
+
+    ``ros2 lifecycle set`` as a probe does it: configure opens and handshakes (states
+    flow, torque stays disabled, the controller's commands are not sent); activate lets
+    them through (the MCU reports ENABLED); deactivate sends the safe output (the drive
+    holds joint 1 within 1 mm); cleanup closes the port (the states stop).
+    """
+    domain = new_domain_id()
+    link = tmp_path / 'mcu'
+    params = params_file(tmp_path, link)
+    follow = tmp_path / 'follow.jsonl'
+    log = tmp_path / 'bridge.log'
+
+    def transition(name: str, state: str) -> float:
+        result = probe(domain, 'lifecycle', BRIDGE, name)
+        answer = json.loads(result.stdout.strip().splitlines()[-1])
+        assert answer['success'] and answer['state'] == state, (name, answer, result.stderr)
+        return float(answer['t'])
+
+    def enabled_since(since: float) -> bool:
+        return (status_since(follow, BRIDGE, since, 'link up')
+                and not status_since(follow, BRIDGE, since, 'torque disabled'))
+
+    with ExitStack() as stack:
+        stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow),
+                                     'joint_states'], domain, tmp_path / 'probe.log'))
+        time.sleep(1.5)
+        stack.enter_context(started(emulator_args(link), domain, tmp_path / 'emulator.log'))
+        wait_link(link)
+        stack.enter_context(started(node_args(
+            'anat_hw_bridge.serial_bridge_node', '--params-file', str(params), '-p',
+            'autostart:=false'), domain, log))
+        stack.enter_context(started(node_args('anat_control.controller_node',
+                                              '--params-file', str(params)), domain,
+                                    tmp_path / 'controller.log'))
+        time.sleep(3.0)
+        assert 'firmware' not in log.read_text()  # unconfigured: the port is not open
+        assert not joint1_after(follow, 0.0, time.monotonic())
+
+        t_configured = transition('configure', 'inactive')
+        wait_for(lambda: bool(joint1_after(follow, t_configured, time.monotonic())), 10.0,
+                 'states after configure')
+        time.sleep(1.5)
+        assert status_since(follow, BRIDGE, t_configured, 'torque disabled')
+        assert not enabled_since(t_configured)  # inactive: no command goes out
+
+        t_active = transition('activate', 'active')
+        wait_for(lambda: enabled_since(time.monotonic() - 1.5), 10.0, 'torque enabled')
+
+        time.sleep(1.0)
+        t_inactive = transition('deactivate', 'inactive')
+        wait_for(lambda: 'safe output sent (deactivated)' in log.read_text(), 10.0,
+                 'the safe output')
+        time.sleep(1.5)
+        held = joint1_after(follow, t_inactive + 0.3, time.monotonic())
+        assert len(held) > 100 and max(held) - min(held) < 1e-3
+        assert t_active < t_inactive
+
+        t_clean = transition('cleanup', 'unconfigured')
+        time.sleep(1.0)
+        assert not joint1_after(follow, t_clean + 0.3, time.monotonic())

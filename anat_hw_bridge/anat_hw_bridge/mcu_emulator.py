@@ -1,9 +1,10 @@
 """``anat_mcu_emulator``: the ANAT's microcontroller on a pseudo-terminal.
 
-It speaks PROTOCOL.md on a pty (its path is printed, and linked at ``--link`` if
-given) as the firmware does, with the plant core and the actuator chain behind it
-(:mod:`anat_hw_bridge.mcu`). Any program that opens the pty with pyserial, the bridge
-node first, talks to it as to the real board.
+It speaks PROTOCOL.md as the firmware does, on a pty (its path is printed, and linked
+at ``--link`` if given) or with ``--tcp PORT`` on 127.0.0.1:PORT (pyserial's
+``socket://`` URL; one host at a time, the next one when it hangs up), with the plant
+core and the actuator chain behind it (:mod:`anat_hw_bridge.mcu`). Any program that
+opens it with pyserial, the bridge node first, talks to it as to the real board.
 
 - ``--mode realtime``: a control tick every ``--period-us`` on the wall clock; each
   tick's STATE is written when the UART, paced at ``--baud`` (10 bits a byte), has
@@ -21,6 +22,7 @@ import argparse
 import os
 import select
 import signal
+import socket
 import sys
 import time
 import tty
@@ -112,7 +114,7 @@ def open_pty(link: str | None) -> tuple[int, int, str]:
 
 
 def run(mcu: Mcu, writer: PacedWriter, mode: str, stop: list[bool]) -> None:
-    """Serve the MCU on the writer's pty until ``stop[0]``."""
+    """Serve the MCU on the writer's fd until ``stop[0]`` (or a socket's host hangs up)."""
     period = mcu.config.period_us * 1e-6
     master = writer.fd
     next_tick = time.monotonic() + period
@@ -130,6 +132,8 @@ def run(mcu: Mcu, writer: PacedWriter, mode: str, stop: list[bool]) -> None:
             except OSError:  # no one has the pty open: wait for the next host
                 time.sleep(0.01)
                 continue
+            if not data:  # a socket's host hung up (a pty with no host raises above)
+                return
             answers = mcu.receive(data)
             writer.write(answers, now, droppable=False)
             if mode == 'lockstep':
@@ -149,12 +153,41 @@ def run(mcu: Mcu, writer: PacedWriter, mode: str, stop: list[bool]) -> None:
                 next_tick = now + period
 
 
+def serve_tcp(mcu: Mcu, options: argparse.Namespace, baud: int, stop: list[bool]
+              ) -> PacedWriter:
+    """Serve one host at a time on 127.0.0.1 (never another address); the last writer."""
+    server = socket.create_server(('127.0.0.1', options.tcp))
+    server.settimeout(0.1)
+    print(f'anat_mcu_emulator: {options.mode}, {mcu.n} joints, period '
+          f'{options.period_us} us, on socket://127.0.0.1:{server.getsockname()[1]}',
+          flush=True)
+    writer = PacedWriter(-1, baud)
+    try:
+        while not stop[0]:
+            try:
+                conn, _ = server.accept()
+            except TimeoutError:
+                continue
+            with conn:
+                conn.setblocking(False)
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                counts = (writer.dropped, writer.overflowed)
+                writer = PacedWriter(conn.fileno(), baud)
+                writer.dropped, writer.overflowed = counts
+                run(mcu, writer, options.mode, stop)
+    finally:
+        server.close()
+    return writer
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """Parse the options, open the pty, serve it."""
     parser = argparse.ArgumentParser(prog='anat_mcu_emulator', description=__doc__.split(
         '\n\n')[0])
     parser.add_argument('--mode', choices=MODES, default='realtime')
     parser.add_argument('--link', help='also reach the pty at this path (a symlink)')
+    parser.add_argument('--tcp', type=int, default=None, metavar='PORT',
+                        help='serve on 127.0.0.1:PORT instead of a pty (socket:// URL)')
     parser.add_argument('--baud', type=int, default=1_000_000,
                         help='UART rate the output is paced at in real time [bit/s]')
     parser.add_argument('--period-us', type=int, default=1000, help='control tick [us]')
@@ -183,7 +216,6 @@ def main(args: Sequence[str] | None = None) -> int:
     except AnatError as exc:
         print(f'anat_mcu_emulator: {exc}', file=sys.stderr)
         return 2
-    master, slave, path = open_pty(options.link)
     stop = [False]
 
     def _stop(*_: object) -> None:
@@ -191,16 +223,21 @@ def main(args: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
-    print(f'anat_mcu_emulator: {options.mode}, {anat.nq} joints, period '
-          f'{options.period_us} us, on {path}', flush=True)
-    writer = PacedWriter(master, options.baud if options.mode == 'realtime' else 0)
-    try:
-        run(mcu, writer, options.mode, stop)
-    finally:
-        if options.link and Path(options.link).is_symlink():
-            Path(options.link).unlink()
-        os.close(master)
-        os.close(slave)
+    baud = options.baud if options.mode == 'realtime' else 0
+    if options.tcp is not None:
+        writer = serve_tcp(mcu, options, baud, stop)
+    else:
+        master, slave, path = open_pty(options.link)
+        print(f'anat_mcu_emulator: {options.mode}, {anat.nq} joints, period '
+              f'{options.period_us} us, on {path}', flush=True)
+        writer = PacedWriter(master, baud)
+        try:
+            run(mcu, writer, options.mode, stop)
+        finally:
+            if options.link and Path(options.link).is_symlink():
+                Path(options.link).unlink()
+            os.close(master)
+            os.close(slave)
     c = mcu.counts
     print(f'anat_mcu_emulator: {c.ticks} ticks, {c.commands} commands, {c.naks} NAKs, '
           f'{c.watchdog_trips} watchdog trips; {writer.dropped} frames dropped at the baud '

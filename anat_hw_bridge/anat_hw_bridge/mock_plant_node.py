@@ -73,7 +73,7 @@ class MockPlantNode(Node):
         self.measured: tuple[np.ndarray, np.ndarray] | None = None  # of the current step
         self.counts = {'steps': 0, 'commands': 0, 'refused': 0, 'refused_stamps': 0,
                        'refused_names': 0, 'refused_length': 0, 'refused_non_finite': 0,
-                       'refused_invalid': 0, 'timeouts': 0}
+                       'refused_invalid': 0, 'refused_late': 0, 'timeouts': 0}
         self.throttle = KindThrottle()
         self.refusal = RecentReport()  # the newest refused input, for /diagnostics
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -124,6 +124,10 @@ class MockPlantNode(Node):
         self.counts['refused'] += 1
         self.counts[f'refused_{kind}'] = self.counts.get(f'refused_{kind}', 0) + 1
         now = steady_ns()
+        if kind == 'late':  # a slow loop, not a bad input: counted, a WARN every 5 s
+            if self.throttle.allow(kind, now):
+                self.get_logger().warning(message)
+            return
         self.refusal.note(message, now)
         if self.throttle.allow(kind, now):
             self.get_logger().error(message)
@@ -138,10 +142,20 @@ class MockPlantNode(Node):
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         if self.config.mode == 'realtime':
             arrival_wall_ns = steady_ns()
+            previous = self.watchdog.command
             refusal = self.watchdog.on_command(stamp_ns, self.get_clock().now().nanoseconds,
                                                tau)
             if refusal is not None:
                 self._refuse('stamps', f'effort_command refused: {refusal}')
+                return
+            age = self.answers.age(stamp_ns, arrival_wall_ns)
+            if age is not None and age > self.config.max_command_latency * 1e9:
+                # It answers a state that went out too long ago: computed from where
+                # the robot was, not where it is. The newest fresh command stays.
+                self.watchdog.command = previous
+                self._refuse('late', f'effort_command refused: it answers the state of '
+                             f'{age * 1e-6:.1f} ms ago (max_command_latency '
+                             f'{self.config.max_command_latency * 1e3:g} ms)')
                 return
             self.counts['commands'] += 1
             self.command_wall_ns = arrival_wall_ns

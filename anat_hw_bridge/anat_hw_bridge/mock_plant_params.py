@@ -35,6 +35,7 @@ class MockPlantConfig:
     on_command_loss: str = 'hold'  # the drive's reaction: see anat_hw_bridge.command_loss
     hold: HoldConfig = HoldConfig()
     stamp_tolerance: float = 0.5  # [s] largest |command stamp - arrival| accepted
+    max_command_latency: float = 0.01  # [s] an answer to an older state is refused
 
     def __post_init__(self) -> None:
         """Check the fields, and the watchdog's against the period; raise ConfigError."""
@@ -48,6 +49,10 @@ class MockPlantConfig:
                 f'(2 / rate = {2.0 / self.rate:g} s): a command answers the previous state, '
                 'and a shorter timeout would engage on_command_loss on every tick')
         require_positive('stamp_tolerance', self.stamp_tolerance)
+        if self.max_command_latency < 2.0 / self.rate:
+            raise ConfigError(
+                f'max_command_latency = {self.max_command_latency:g} s must be at least two '
+                f'periods (2 / rate = {2.0 / self.rate:g} s)')
         require_positive('lockstep_timeout', self.lockstep_timeout)
         check_reaction(self.on_command_loss)
 
@@ -84,7 +89,8 @@ def mock_plant_config(values: Mapping[str, Any]) -> MockPlantConfig:
                            None if initial == [0.0] else tuple(initial), int(values['seed']),
                            str(values['on_command_loss']),
                            hold_from_values(values),
-                           float(values['stamp_tolerance']))
+                           float(values['stamp_tolerance']),
+                           float(values['max_command_latency']))
 
 
 MOCK_PLANT_SPEC: NodeSpec[MockPlantConfig] = NodeSpec(
@@ -115,6 +121,10 @@ MOCK_PLANT_SPEC: NodeSpec[MockPlantConfig] = NodeSpec(
                   'periods', 1e-4, 10.0, read_only=True),
         ParamSpec('stamp_tolerance', 0.5, 'realtime: refuse a command whose stamp is further '
                   'than this from its arrival [s]', 1e-4, 3600.0, read_only=True),
+        ParamSpec('max_command_latency', 0.01, 'realtime: refuse a command answering a state '
+                  "this node sent longer ago than this [s] (the loop's delay, on this "
+                  "node's clock; beyond about 20 ms the paper's joint-1 gains go unstable); "
+                  'at least two periods', 1e-4, 10.0, read_only=True),
         ParamSpec('on_command_loss', 'hold', "realtime: the drive's reaction while no fresh "
                   "command arrives: 'hold' (PD at the last measured position + gravity), "
                   "'brake' (ideal brake: the state frozen) or 'zero' (zero torque: joint 1 "

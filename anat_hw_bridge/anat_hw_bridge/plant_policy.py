@@ -227,6 +227,15 @@ class AnswerMonitor:
         if len(self.open) > self.keep:
             del self.open[next(iter(self.open))]
 
+    def age(self, stamp_ns: int, now_ns: int) -> int | None:
+        """How long ago [ns] the open state stamped ``stamp_ns`` went out; None if unknown.
+
+        A command answering it carries the state's age: the loop's whole delay, both
+        ways, on this side's clock alone.
+        """
+        sent = self.open.get(int(stamp_ns))
+        return None if sent is None else int(now_ns) - sent
+
     def answered(self, stamp_ns: int, arrival_ns: int) -> int | None:
         """A command answering ``stamp_ns`` arrived at ``arrival_ns``: its latency [ns]."""
         sent = self.open.pop(int(stamp_ns), None)

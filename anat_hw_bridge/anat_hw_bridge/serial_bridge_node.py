@@ -7,7 +7,8 @@ or any pyserial URL (the emulator's pty, ``socket://``, ``rfc2217://``). The
 conversions are the pure :mod:`anat_hw_bridge.link`.
 
 Lifecycle, as ROS 2 hardware drivers are managed: configure opens the port and
-handshakes (a mismatched IDENT is refused with what disagrees); activate lets fresh
+handshakes (a mismatched IDENT is refused with what disagrees), and joint_states flows
+from then on (an inactive robot can be watched); activate lets fresh
 commands through with ENABLE; deactivate sends the safe output (no ENABLE: the drive
 holds the robot on its own); cleanup closes the port. ``autostart`` (default true)
 configures and activates by itself, retrying every ``reconnect_period`` until the port
@@ -42,6 +43,7 @@ from sensor_msgs.msg import JointState
 from anat_description.errors import AnatError, InvalidInput, ProtocolError
 from anat_hw_bridge import protocol as p
 from anat_hw_bridge.link import Calibration, LinkCodec, RoundTrip
+from anat_hw_bridge.plant_policy import AnswerMonitor
 from anat_hw_bridge.serial_bridge_params import SERIAL_BRIDGE_SPEC
 from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from anat_ros_util.loop_monitor import LoopMonitor
@@ -98,15 +100,18 @@ class SerialBridgeNode(LifecycleNode):
         self.answered_tick: int | None = None  # lockstep: the state a COMMAND answered
         self.last_poll_ns = 0
         self.round_trip = RoundTrip()
+        self.answers = AnswerMonitor(1_000_000)  # realtime: when each state went out
         self.monitor = LoopMonitor(1e-3)
         self.counts = {'states': 0, 'commands': 0, 'clamped': 0, 'refused': 0,
                        'refused_names': 0, 'refused_non_finite': 0, 'refused_stamps': 0,
+                       'refused_late': 0,
                        'dropped_states': 0, 'faults': 0, 'naks': 0, 'safe_outputs': 0,
                        'reconnects': 0, 'link_losses': 0, 'answered_on_time': 0,
                        'answered_late': 0}
         self.answered = False  # a command went out since the newest state arrived
         self.window = {'rx': 0, 'tx': 0, 't': steady_ns()}
         self.last_fault: str | None = None
+        self.last_fault_ns = 0  # when it came (steady)
         self.create_timer(min(self.config.command_timeout, self.config.state_timeout) / 2,
                           self._watch, clock=self.steady)
         self.create_timer(self.config.reconnect_period, self._reconnect, clock=self.steady)
@@ -280,6 +285,7 @@ class SerialBridgeNode(LifecycleNode):
         elif isinstance(msg, p.Fault):
             self.counts['faults'] += 1
             self.last_fault = f'FAULT code {msg.code} joint {msg.joint} value {msg.value}'
+            self.last_fault_ns = now_ns
             self._report('fault', f'MCU reports {self.last_fault}')
         elif isinstance(msg, p.Nak):
             self.counts['naks'] += 1
@@ -315,6 +321,7 @@ class SerialBridgeNode(LifecycleNode):
                 self.clock_pub.publish(self.clock_msg)
         else:
             t_ns = self.get_clock().now().nanoseconds
+            self.answers.published(t_ns, steady_ns())
         msg = self.state_msg
         set_stamp(msg.header.stamp, t_ns)
         msg.position = q.tolist() + self.locked_values
@@ -344,6 +351,12 @@ class SerialBridgeNode(LifecycleNode):
                                     int(self.config.stamp_tolerance * 1e9))
             if refusal is not None:
                 self._refuse('stamps', f'effort_command refused: {refusal}')
+                return
+            age = self.answers.age(stamp_ns, now_ns)
+            if age is not None and age > self.config.max_command_latency * 1e9:
+                self._refuse('late', f'effort_command refused: it answers the joint_states '
+                             f'of {age * 1e-6:.1f} ms ago (max_command_latency '
+                             f'{self.config.max_command_latency * 1e3:g} ms)')
                 return
         self.last_command_ns = now_ns
         if not (self.active and self.codec is not None and self.link_up):
@@ -382,6 +395,10 @@ class SerialBridgeNode(LifecycleNode):
         self.counts['refused'] += 1
         key = f'refused_{kind}'
         self.counts[key] = self.counts.get(key, 0) + 1
+        if kind == 'late':  # a slow loop, not a bad input: counted, a WARN every 5 s
+            if self.throttle.allow(kind, steady_ns()):
+                self.get_logger().warning(message)
+            return
         self._report(kind, message)
 
     def _report(self, kind: str, message: str) -> None:
@@ -448,16 +465,25 @@ class SerialBridgeNode(LifecycleNode):
             values['mcu_tick'] = str(self.mcu.tick)
         level, message = OK, 'link up'
         recent = self.refusal.recent(now)
-        if not self.link_up:
+        fault_recent = self.last_fault is not None and now - self.last_fault_ns < 5e9
+        if self.last_fault is not None:
+            values['mcu_last_fault'] = self.last_fault
+        if not self.configured and not self.config.autostart:
+            level, message = WARN, (f'unconfigured: {self.config.port} is closed (the '
+                                    'lifecycle configure transition opens it)')
+        elif not self.link_up:
             level, message = ERROR, f'{self.config.port}: no link (retrying)'
         elif self.silent_reported:
             level, message = ERROR, 'no STATE frames: joint_states stopped'
-        elif self.mcu is not None and self.mcu.status & (p.ST_WATCHDOG | p.ST_ESTOP
-                                                         | p.ST_FAULT):
+        elif self.mcu is not None and (self.mcu.status & (p.ST_WATCHDOG | p.ST_ESTOP
+                                                          | p.ST_FAULT) or fault_recent):
+            # The MCU's own word first: its status bits, and a FAULT of the last 5 s
+            # (the watchdog's is released by the next command, within a period).
             level = WARN
-            message = 'MCU: ' + ', '.join(name for bit, name in (
+            message = 'MCU: ' + ', '.join([name for bit, name in (
                 (p.ST_WATCHDOG, 'watchdog (command-loss reaction)'),
-                (p.ST_ESTOP, 'e-stop latched'), (p.ST_FAULT, 'fault')) if self.mcu.status & bit)
+                (p.ST_ESTOP, 'e-stop latched'), (p.ST_FAULT, 'fault')) if self.mcu.status & bit]
+                + ([f'reported {self.last_fault}'] if fault_recent else []))
         elif recent is not None:
             level, message = WARN, recent
         elif not self.enabled:

@@ -31,6 +31,7 @@ class SerialBridgeConfig:
     stamp_tolerance: float  # largest |command stamp - arrival| accepted (realtime)
     reconnect_period: float
     lockstep_poll: float  # lockstep: ask for the STATE again after this long without a command
+    max_command_latency: float = 0.01  # realtime: an answer to an older state is refused
 
     def __post_init__(self) -> None:
         """Check the fields and the timeouts against each other; raise ConfigError."""
@@ -40,7 +41,8 @@ class SerialBridgeConfig:
         if self.mode not in MODES:
             raise ConfigError(f'mode = {self.mode!r} must be one of {list(MODES)}')
         for name in ('read_timeout', 'handshake_timeout', 'command_timeout', 'state_timeout',
-                     'stamp_tolerance', 'reconnect_period', 'lockstep_poll'):
+                     'stamp_tolerance', 'reconnect_period', 'lockstep_poll',
+                     'max_command_latency'):
             require_positive(name, getattr(self, name))
         require_positive('baud_rate', self.baud_rate)
         if self.read_timeout > self.state_timeout:
@@ -56,7 +58,8 @@ def serial_bridge_config(values: Mapping[str, Any]) -> SerialBridgeConfig:
         str(values['calibration_file']), str(values['mode']), bool(values['autostart']),
         float(values['handshake_timeout']), float(values['command_timeout']),
         float(values['state_timeout']), float(values['stamp_tolerance']),
-        float(values['reconnect_period']), float(values['lockstep_poll']))
+        float(values['reconnect_period']), float(values['lockstep_poll']),
+        float(values['max_command_latency']))
 
 
 SERIAL_BRIDGE_SPEC: NodeSpec[SerialBridgeConfig] = NodeSpec(
@@ -85,6 +88,9 @@ SERIAL_BRIDGE_SPEC: NodeSpec[SerialBridgeConfig] = NodeSpec(
                   'this long [s]', 1e-3, 10.0, read_only=True),
         ParamSpec('stamp_tolerance', 0.5, 'realtime: refuse an effort_command stamped further '
                   'than this from its arrival [s]', 1e-4, 3600.0, read_only=True),
+        ParamSpec('max_command_latency', 0.01, 'realtime: refuse an effort_command answering '
+                  'a joint_states this node published longer ago than this [s] (computed '
+                  'from where the robot was)', 1e-4, 10.0, read_only=True),
         ParamSpec('reconnect_period', 0.5, 'retry a lost or absent port this often [s]', 0.01,
                   60.0, read_only=True),
         ParamSpec('lockstep_poll', 0.05, 'lockstep: ask the MCU for its STATE again after '
