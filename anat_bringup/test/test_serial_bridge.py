@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
 import time
 from contextlib import ExitStack
 from pathlib import Path
@@ -59,6 +60,60 @@ def states_between(path: Path, since: float, until: float) -> int:
     return len(joint1_after(path, since, until))
 
 
+class Link:
+    """The follow probe, the emulator on a pty and what a test starts beside them.
+
+    Every process is entered on ``stack``: stopped by its pid when the test ends.
+    """
+
+    def __init__(self, stack: ExitStack, tmp_path: Path) -> None:
+        """The probe (on joint_states), then the emulator; its pty is linked."""
+        self.stack, self.tmp_path = stack, tmp_path
+        self.domain = new_domain_id()
+        self.link = tmp_path / 'mcu'
+        self.params = params_file(tmp_path, self.link)
+        self.follow = tmp_path / 'follow.jsonl'
+        stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(self.follow),
+                                     'joint_states'], self.domain, tmp_path / 'probe.log'))
+        time.sleep(1.5)  # the probe is up before the nodes announce themselves
+        self.emulator = self.start_emulator('emulator_0')
+
+    def start_emulator(self, log: str) -> subprocess.Popen:
+        """An emulator on the link (again); returns once its pty is linked."""
+        proc = self.stack.enter_context(started(emulator_args(self.link), self.domain,
+                                                self.tmp_path / f'{log}.log'))
+        wait_link(self.link)
+        return proc
+
+    def start_node(self, module: str, log: str, *params: str) -> subprocess.Popen:
+        """``module`` with the test's parameter file (and ``params``: -p name:=value)."""
+        extra = [arg for p in params for arg in ('-p', p)]
+        return self.stack.enter_context(started(node_args(
+            module, '--params-file', str(self.params), *extra), self.domain,
+            self.tmp_path / f'{log}.log'))
+
+    def start_bridge(self, *params: str) -> subprocess.Popen:
+        """The bridge node; its log is bridge.log."""
+        return self.start_node('anat_hw_bridge.serial_bridge_node', 'bridge', *params)
+
+    def start_controller(self, log: str) -> subprocess.Popen:
+        """A controller (with no reference: its safe hold)."""
+        return self.start_node('anat_control.controller_node', log)
+
+    def bridge_log(self) -> str:
+        """What the bridge logged so far."""
+        return (self.tmp_path / 'bridge.log').read_text()
+
+    def enabled_since(self, since: float) -> bool:
+        """Whether the bridge reported its link up with torque enabled, only, since then."""
+        return (status_since(self.follow, BRIDGE, since, 'link up')
+                and not status_since(self.follow, BRIDGE, since, 'torque disabled'))
+
+    def wait_enabled(self, timeout: float = 60.0) -> None:
+        """Until the bridge's last reports say torque enabled."""
+        wait_for(lambda: self.enabled_since(time.monotonic() - 1.5), timeout, 'torque enabled')
+
+
 def test_bridge_closes_the_loop_and_survives_losing_the_controller_and_the_port(tmp_path):
     """The controller's safe hold through the link; a killed controller; a lost pty.
 
@@ -71,36 +126,22 @@ def test_bridge_closes_the_loop_and_survives_losing_the_controller_and_the_port(
       joint_states stops. A new emulator on the same path: the bridge reopens it,
       handshakes and drives it again once a fresh command arrives.
     """
-    domain = new_domain_id()
-    link = tmp_path / 'mcu'
-    params = params_file(tmp_path, link)
-    follow = tmp_path / 'follow.jsonl'
     with ExitStack() as stack:
-        stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow),
-                                     'joint_states'], domain, tmp_path / 'probe.log'))
-        time.sleep(1.5)  # the probe is up before the nodes announce themselves
-        emulator = stack.enter_context(started(emulator_args(link), domain,
-                                               tmp_path / 'emulator_0.log'))
-        wait_link(link)
+        rig = Link(stack, tmp_path)
+        follow, link = rig.follow, rig.link
         t0 = time.monotonic()
-        stack.enter_context(started(node_args('anat_hw_bridge.serial_bridge_node',
-                                              '--params-file', str(params)), domain,
-                                    tmp_path / 'bridge.log'))
+        rig.start_bridge()
         wait_for(lambda: status_since(follow, BRIDGE, t0, 'torque disabled'), 60.0,
                  'the bridge to handshake (torque disabled until a command)')
-        controller = stack.enter_context(started(node_args(
-            'anat_control.controller_node', '--params-file', str(params)), domain,
-            tmp_path / 'controller_0.log'))
-        wait_for(lambda: status_since(follow, BRIDGE, time.monotonic() - 1.5, 'link up')
-                 and not status_since(follow, BRIDGE, time.monotonic() - 1.5,
-                                      'torque disabled'), 60.0, 'torque enabled')
+        controller = rig.start_controller('controller_0')
+        rig.wait_enabled()
         time.sleep(2.0)  # the controller's hold takes over from the drive's (0.7 mm)
         held = joint1_after(follow, time.monotonic() - 1.0, time.monotonic())
         assert len(held) > 100 and max(held) - min(held) < 1e-3, (len(held), held[:3])
 
         # The controller dies: the safe output, and the drive holds.
         t_kill = kill(controller)
-        wait_for(lambda: 'safe output sent' in (tmp_path / 'bridge.log').read_text(), 10.0,
+        wait_for(lambda: 'safe output sent' in rig.bridge_log(), 10.0,
                  'the bridge to send the safe output')
         time.sleep(1.0)
         after = joint1_after(follow, t_kill + 0.2, time.monotonic())
@@ -108,33 +149,26 @@ def test_bridge_closes_the_loop_and_survives_losing_the_controller_and_the_port(
         assert status_since(follow, BRIDGE, t_kill, 'torque disabled')
 
         # The port dies: reported, and joint_states stops.
-        controller = stack.enter_context(started(node_args(
-            'anat_control.controller_node', '--params-file', str(params)), domain,
-            tmp_path / 'controller_1.log'))
-        t_lost = kill(emulator)
+        rig.start_controller('controller_1')
+        t_lost = kill(rig.emulator)
         wait_for(lambda: status_since(follow, BRIDGE, t_lost, 'no link', level=2), 10.0,
                  'the bridge to report the lost port')
         time.sleep(1.0)
         assert states_between(follow, t_lost + 0.3, time.monotonic()) == 0
-        assert 'lost' in (tmp_path / 'bridge.log').read_text()
+        assert 'lost' in rig.bridge_log()
 
         # It comes back: reconnected, handshaken, driven again by the fresh commands.
         link.unlink(missing_ok=True)
         t_back = time.monotonic()
-        stack.enter_context(started(emulator_args(link), domain,
-                                    tmp_path / 'emulator_1.log'))
-        wait_for(lambda: 'reconnected' in (tmp_path / 'bridge.log').read_text(), 30.0,
-                 'the bridge to reconnect')
-        wait_for(lambda: status_since(follow, BRIDGE, time.monotonic() - 1.5, 'link up')
-                 and not status_since(follow, BRIDGE, time.monotonic() - 1.5,
-                                      'torque disabled'), 30.0, 'torque enabled again')
+        rig.start_emulator('emulator_1')
+        wait_for(lambda: 'reconnected' in rig.bridge_log(), 30.0, 'the bridge to reconnect')
+        rig.wait_enabled(30.0)
         time.sleep(2.0)
         assert states_between(follow, t_back, time.monotonic()) > 100
         held = joint1_after(follow, time.monotonic() - 1.0, time.monotonic())
         assert max(held) - min(held) < 1e-3
         # The link's figures are in /diagnostics (a status line per report).
         assert any(s['name'].endswith(BRIDGE) for s in samples(follow) if 'name' in s)
-        del controller
 
 
 def test_lockstep_through_the_pty_tracks_as_the_mock_plant_does(tmp_path):
@@ -195,33 +229,19 @@ def test_a_silent_bridge_trips_the_mcu_watchdog_which_holds(tmp_path):
     Joint 1 is where it was when the bridge stopped (within 1 mm) once it resumes, and
     the MCU's FAULT 4 (watchdog) shows in the bridge's log and /diagnostics.
     """
-    domain = new_domain_id()
-    link = tmp_path / 'mcu'
-    params = params_file(tmp_path, link)
-    follow = tmp_path / 'follow.jsonl'
     with ExitStack() as stack:
-        stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow),
-                                     'joint_states'], domain, tmp_path / 'probe.log'))
-        time.sleep(1.5)
-        stack.enter_context(started(emulator_args(link), domain, tmp_path / 'emulator.log'))
-        wait_link(link)
-        bridge = stack.enter_context(started(node_args(
-            'anat_hw_bridge.serial_bridge_node', '--params-file', str(params)), domain,
-            tmp_path / 'bridge.log'))
-        stack.enter_context(started(node_args('anat_control.controller_node',
-                                              '--params-file', str(params)), domain,
-                                    tmp_path / 'controller.log'))
-        wait_for(lambda: status_since(follow, BRIDGE, time.monotonic() - 1.5, 'link up')
-                 and not status_since(follow, BRIDGE, time.monotonic() - 1.5,
-                                      'torque disabled'), 60.0, 'torque enabled')
+        rig = Link(stack, tmp_path)
+        follow = rig.follow
+        bridge = rig.start_bridge()
+        rig.start_controller('controller')
+        rig.wait_enabled()
         time.sleep(2.0)
         before = joint1_after(follow, time.monotonic() - 0.5, time.monotonic())
         os.killpg(bridge.pid, signal.SIGSTOP)
         t_stop = time.monotonic()
         time.sleep(1.0)
         os.killpg(bridge.pid, signal.SIGCONT)
-        wait_for(lambda: 'FAULT code 4' in (tmp_path / 'bridge.log').read_text(), 10.0,
-                 "the MCU's watchdog FAULT")
+        wait_for(lambda: 'FAULT code 4' in rig.bridge_log(), 10.0, "the MCU's watchdog FAULT")
         wait_for(lambda: status_since(follow, BRIDGE, t_stop, 'FAULT code 4'), 10.0,
                  'the FAULT in /diagnostics')
         time.sleep(1.0)
@@ -239,36 +259,19 @@ def test_lifecycle_transitions_drive_the_link(tmp_path):
     them through (the MCU reports ENABLED); deactivate sends the safe output (the drive
     holds joint 1 within 1 mm); cleanup closes the port (the states stop).
     """
-    domain = new_domain_id()
-    link = tmp_path / 'mcu'
-    params = params_file(tmp_path, link)
-    follow = tmp_path / 'follow.jsonl'
-    log = tmp_path / 'bridge.log'
-
     def transition(name: str, state: str) -> float:
-        result = probe(domain, 'lifecycle', BRIDGE, name)
+        result = probe(rig.domain, 'lifecycle', BRIDGE, name)
         answer = json.loads(result.stdout.strip().splitlines()[-1])
         assert answer['success'] and answer['state'] == state, (name, answer, result.stderr)
         return float(answer['t'])
 
-    def enabled_since(since: float) -> bool:
-        return (status_since(follow, BRIDGE, since, 'link up')
-                and not status_since(follow, BRIDGE, since, 'torque disabled'))
-
     with ExitStack() as stack:
-        stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow),
-                                     'joint_states'], domain, tmp_path / 'probe.log'))
-        time.sleep(1.5)
-        stack.enter_context(started(emulator_args(link), domain, tmp_path / 'emulator.log'))
-        wait_link(link)
-        stack.enter_context(started(node_args(
-            'anat_hw_bridge.serial_bridge_node', '--params-file', str(params), '-p',
-            'autostart:=false'), domain, log))
-        stack.enter_context(started(node_args('anat_control.controller_node',
-                                              '--params-file', str(params)), domain,
-                                    tmp_path / 'controller.log'))
+        rig = Link(stack, tmp_path)
+        follow = rig.follow
+        rig.start_bridge('autostart:=false')
+        rig.start_controller('controller')
         time.sleep(3.0)
-        assert 'firmware' not in log.read_text()  # unconfigured: the port is not open
+        assert 'firmware' not in rig.bridge_log()  # unconfigured: the port is not open
         assert not joint1_after(follow, 0.0, time.monotonic())
 
         t_configured = transition('configure', 'inactive')
@@ -276,14 +279,14 @@ def test_lifecycle_transitions_drive_the_link(tmp_path):
                  'states after configure')
         time.sleep(1.5)
         assert status_since(follow, BRIDGE, t_configured, 'torque disabled')
-        assert not enabled_since(t_configured)  # inactive: no command goes out
+        assert not rig.enabled_since(t_configured)  # inactive: no command goes out
 
         t_active = transition('activate', 'active')
-        wait_for(lambda: enabled_since(time.monotonic() - 1.5), 10.0, 'torque enabled')
+        rig.wait_enabled(10.0)
 
         time.sleep(1.0)
         t_inactive = transition('deactivate', 'inactive')
-        wait_for(lambda: 'safe output sent (deactivated)' in log.read_text(), 10.0,
+        wait_for(lambda: 'safe output sent (deactivated)' in rig.bridge_log(), 10.0,
                  'the safe output')
         time.sleep(1.5)
         held = joint1_after(follow, t_inactive + 0.3, time.monotonic())

@@ -264,8 +264,11 @@ class MockPlantNode(Node):
         if self.stepper.timed_out:
             level, message = WARN, 'lockstep: waiting for effort_command (timeout)'
         elif self.brake.on:
+            # Both, when both: the reaction, and the refused input that may explain it.
+            refused = self.refusal.recent(steady_ns())
             level, message = WARN, (f'no fresh effort_command: on_command_loss '
-                                    f'{self.config.on_command_loss!r} engaged')
+                                    f'{self.config.on_command_loss!r} engaged' + (
+                                        f'; refused input: {refused}' if refused else ''))
         elif self.refusal.recent(steady_ns()) is not None:
             level, message = WARN, f'refused input: {self.refusal.message}'
         else:

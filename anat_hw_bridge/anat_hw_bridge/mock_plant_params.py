@@ -35,7 +35,7 @@ class MockPlantConfig:
     on_command_loss: str = 'hold'  # the drive's reaction: see anat_hw_bridge.command_loss
     hold: HoldConfig = HoldConfig()
     stamp_tolerance: float = 0.5  # [s] largest |command stamp - arrival| accepted
-    max_command_latency: float = 0.01  # [s] an answer to an older state is refused
+    max_command_latency: float = 0.02  # [s] an answer to an older state is refused
 
     def __post_init__(self) -> None:
         """Check the fields, and the watchdog's against the period; raise ConfigError."""
@@ -121,9 +121,10 @@ MOCK_PLANT_SPEC: NodeSpec[MockPlantConfig] = NodeSpec(
                   'periods', 1e-4, 10.0, read_only=True),
         ParamSpec('stamp_tolerance', 0.5, 'realtime: refuse a command whose stamp is further '
                   'than this from its arrival [s]', 1e-4, 3600.0, read_only=True),
-        ParamSpec('max_command_latency', 0.01, 'realtime: refuse a command answering a state '
+        ParamSpec('max_command_latency', 0.02, 'realtime: refuse a command answering a state '
                   "this node sent longer ago than this [s] (the loop's delay, on this "
-                  "node's clock; beyond about 20 ms the paper's joint-1 gains go unstable); "
+                  "node's clock: a stall's answers; a loop delayed by about 20 ms leaves the "
+                  "paper's joint-1 gains no phase margin); "
                   'at least two periods', 1e-4, 10.0, read_only=True),
         ParamSpec('on_command_loss', 'hold', "realtime: the drive's reaction while no fresh "
                   "command arrives: 'hold' (PD at the last measured position + gravity), "

@@ -31,7 +31,7 @@ class SerialBridgeConfig:
     stamp_tolerance: float  # largest |command stamp - arrival| accepted (realtime)
     reconnect_period: float
     lockstep_poll: float  # lockstep: ask for the STATE again after this long without a command
-    max_command_latency: float = 0.01  # realtime: an answer to an older state is refused
+    max_command_latency: float = 0.02  # realtime: an answer to an older state is refused
 
     def __post_init__(self) -> None:
         """Check the fields and the timeouts against each other; raise ConfigError."""
@@ -88,7 +88,7 @@ SERIAL_BRIDGE_SPEC: NodeSpec[SerialBridgeConfig] = NodeSpec(
                   'this long [s]', 1e-3, 10.0, read_only=True),
         ParamSpec('stamp_tolerance', 0.5, 'realtime: refuse an effort_command stamped further '
                   'than this from its arrival [s]', 1e-4, 3600.0, read_only=True),
-        ParamSpec('max_command_latency', 0.01, 'realtime: refuse an effort_command answering '
+        ParamSpec('max_command_latency', 0.02, 'realtime: refuse an effort_command answering '
                   'a joint_states this node published longer ago than this [s] (computed '
                   'from where the robot was)', 1e-4, 10.0, read_only=True),
         ParamSpec('reconnect_period', 0.5, 'retry a lost or absent port this often [s]', 0.01,

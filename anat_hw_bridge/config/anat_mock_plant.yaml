@@ -34,8 +34,8 @@
     command_timeout: 0.1
     # realtime: refuse a command whose stamp is further than this from its arrival [s] (read-only)
     stamp_tolerance: 0.5
-    # realtime: refuse a command answering a state this node sent longer ago than this [s] (the loop's delay, on this node's clock; beyond about 20 ms the paper's joint-1 gains go unstable); at least two periods (read-only)
-    max_command_latency: 0.01
+    # realtime: refuse a command answering a state this node sent longer ago than this [s] (the loop's delay, on this node's clock: a stall's answers; a loop delayed by about 20 ms leaves the paper's joint-1 gains no phase margin); at least two periods (read-only)
+    max_command_latency: 0.02
     # realtime: the drive's reaction while no fresh command arrives: 'hold' (PD at the last measured position + gravity), 'brake' (ideal brake: the state frozen) or 'zero' (zero torque: joint 1 falls) (read-only)
     on_command_loss: "hold"
     # the 'hold' reaction's PD bandwidth w [rad/s]: Kp = m w^2, Kd = 2 zeta m w, m the inertia each joint feels; plus gravity (read-only)

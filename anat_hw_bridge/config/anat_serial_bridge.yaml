@@ -31,7 +31,7 @@
     # realtime: refuse an effort_command stamped further than this from its arrival [s] (read-only)
     stamp_tolerance: 0.5
     # realtime: refuse an effort_command answering a joint_states this node published longer ago than this [s] (computed from where the robot was) (read-only)
-    max_command_latency: 0.01
+    max_command_latency: 0.02
     # retry a lost or absent port this often [s] (read-only)
     reconnect_period: 0.5
     # lockstep: ask the MCU for its STATE again after this long without a command [s, wall] (read-only)
