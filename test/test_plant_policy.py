@@ -192,6 +192,13 @@ def test_the_age_of_an_answered_state_is_the_loops_delay_on_this_clock():
     answers.published(6_000_000, 101_000_000)
     assert answers.age(5_000_000, 112_500_000) == 12_500_000
     assert answers.age(6_000_000, 101_400_000) == 400_000
-    assert answers.age(7_000_000, 101_400_000) is None  # not a state it sent
+    assert answers.age(7_000_000, 101_400_000) is None  # newer than any it sent
+    assert answers.age(4_000_000, 101_400_000) is None  # before the first: by hand
     answers.answered(6_000_000, 101_400_000)
     assert answers.age(6_000_000, 101_500_000) is None  # answered: no longer open
+    # Older than every state kept (keep 64): at least as old as the oldest kept.
+    for k in range(7, 80):
+        answers.published(k * 1_000_000, 100_000_000 + k * 1_000_000)
+    oldest_stamp, oldest_sent = next(iter(answers.open.items()))
+    assert oldest_stamp > 5_000_000
+    assert answers.age(5_000_000, 200_000_000) == 200_000_000 - oldest_sent

@@ -211,6 +211,7 @@ class AnswerMonitor:
         self.bin_ns = int(bin_ns)
         self.histogram = [0] * int(bins)  # the last bin holds everything beyond
         self.open: dict[int, int] = {}  # stamp -> send time [ns], newest last
+        self.first_sent: int | None = None  # the stamp of the first state sent
         self.current: int | None = None  # stamp of the open period
         self.answered_current = False
         self.periods = self.on_time = self.late = 0
@@ -223,18 +224,30 @@ class AnswerMonitor:
             self.periods += 1
             self.on_time += int(self.answered_current)
         self.current, self.answered_current = int(stamp_ns), False
+        if self.first_sent is None:
+            self.first_sent = int(stamp_ns)
         self.open[int(stamp_ns)] = int(sent_ns)
         if len(self.open) > self.keep:
             del self.open[next(iter(self.open))]
 
     def age(self, stamp_ns: int, now_ns: int) -> int | None:
-        """How long ago [ns] the open state stamped ``stamp_ns`` went out; None if unknown.
+        """How long ago [ns] the state stamped ``stamp_ns`` went out; None if unknown.
 
         A command answering it carries the state's age: the loop's whole delay, both
-        ways, on this side's clock alone.
+        ways, on this side's clock alone. A stamp older than every state still kept (but
+        not older than the first one sent) answers a state at least as old as the oldest
+        kept: that age is returned. A stamp newer than them, or before the first state,
+        is no answer of this loop (a command published by hand): None.
         """
-        sent = self.open.get(int(stamp_ns))
-        return None if sent is None else int(now_ns) - sent
+        stamp = int(stamp_ns)
+        sent = self.open.get(stamp)
+        if sent is not None:
+            return int(now_ns) - sent
+        if self.open and self.first_sent is not None:
+            oldest_stamp, oldest_sent = next(iter(self.open.items()))
+            if self.first_sent <= stamp < oldest_stamp:
+                return int(now_ns) - oldest_sent
+        return None
 
     def answered(self, stamp_ns: int, arrival_ns: int) -> int | None:
         """A command answering ``stamp_ns`` arrived at ``arrival_ns``: its latency [ns]."""
