@@ -290,15 +290,7 @@ class MockPlantNode(Node):
         """Realtime: the periods answered on time and the command latency, so far."""
         if self.config.mode != 'realtime':
             return {}
-        r = self.answers.report()
-        return {'periods': str(r.periods), 'states_sent': str(r.sent),
-                'answered_on_time': str(r.on_time),
-                'answered_late': str(r.late), 'missed_periods': str(r.missed),
-                'on_time_fraction': f'{r.on_time_fraction:.5f}',
-                'command_latency_p50_ms': f'{r.latency_p50_ms:.3f}',
-                'command_latency_p99_ms': f'{r.latency_p99_ms:.3f}',
-                'command_latency_max_ms': f'{r.latency_max_ms:.3f}',
-                'command_latency_max_at_s': f'{r.latency_max_at_s:.3f}'}
+        return self.answers.report().values()
 
     def _real_time_factor(self) -> str:
         """Lockstep: simulated seconds per wall-clock second since the first step."""

@@ -189,6 +189,17 @@ class AnswerReport:
         """on_time / periods: of the nominal periods, those answered in time."""
         return self.on_time / self.periods if self.periods else 0.0
 
+    def values(self) -> dict[str, str]:
+        """The figures as /diagnostics key/values (the mock plant's and the bridge's)."""
+        return {'periods': str(self.periods), 'states_sent': str(self.sent),
+                'answered_on_time': str(self.on_time),
+                'answered_late': str(self.late), 'missed_periods': str(self.missed),
+                'on_time_fraction': f'{self.on_time_fraction:.5f}',
+                'command_latency_p50_ms': f'{self.latency_p50_ms:.3f}',
+                'command_latency_p99_ms': f'{self.latency_p99_ms:.3f}',
+                'command_latency_max_ms': f'{self.latency_max_ms:.3f}',
+                'command_latency_max_at_s': f'{self.latency_max_at_s:.3f}'}
+
 
 class AnswerMonitor:
     """Which states got their command within the period, and how fast.

@@ -100,15 +100,16 @@ class SerialBridgeNode(LifecycleNode):
         self.answered_tick: int | None = None  # lockstep: the state a COMMAND answered
         self.last_poll_ns = 0
         self.round_trip = RoundTrip()
-        self.answers = AnswerMonitor(1_000_000)  # realtime: when each state went out
+        # Realtime: when each state went out, and which got their command in time (the
+        # mock plant's monitor: the same figures, the same definitions).
+        self.answers = AnswerMonitor(1_000_000)
+        self.answers_lock = threading.Lock()  # the reader publishes, the executor answers
         self.monitor = LoopMonitor(1e-3)
         self.counts = {'states': 0, 'commands': 0, 'clamped': 0, 'refused': 0,
                        'refused_names': 0, 'refused_non_finite': 0, 'refused_stamps': 0,
                        'refused_late': 0,
                        'dropped_states': 0, 'faults': 0, 'naks': 0, 'safe_outputs': 0,
-                       'reconnects': 0, 'link_losses': 0, 'answered_on_time': 0,
-                       'answered_late': 0}
-        self.answered = False  # a command went out since the newest state arrived
+                       'reconnects': 0, 'link_losses': 0}
         self.window = {'rx': 0, 'tx': 0, 't': steady_ns()}
         self.last_fault: str | None = None
         self.last_fault_ns = 0  # when it came (steady)
@@ -198,6 +199,8 @@ class SerialBridgeNode(LifecycleNode):
             self.last_state_ns = steady_ns()
             self.last_tick = self.answered_tick = None
             self.monitor = LoopMonitor(ident.period_us * 1e-6)
+            with self.answers_lock:
+                self.answers = AnswerMonitor(ident.period_us * 1000)
         self.get_logger().info(
             f'{cfg.port}: firmware 0x{ident.firmware_id:08x}, protocol {ident.version}, '
             f'{len(ident.joints)} joints, period {ident.period_us} us; torque disabled until '
@@ -301,10 +304,6 @@ class SerialBridgeNode(LifecycleNode):
             if gap == 0 and not self.lockstep:
                 return  # the same tick again: not new data
             self.counts['dropped_states'] += max(0, gap - 1)
-        if self.last_tick is not None and self.enabled:
-            # A cycle is complete when the state before this one got its command in time.
-            self.counts['answered_on_time' if self.answered else 'answered_late'] += 1
-        self.answered = False
         self.last_tick = state.tick
         self.mcu = state
         self.last_state_ns = now_ns
@@ -321,7 +320,8 @@ class SerialBridgeNode(LifecycleNode):
                 self.clock_pub.publish(self.clock_msg)
         else:
             t_ns = self.get_clock().now().nanoseconds
-            self.answers.published(t_ns, steady_ns())
+            with self.answers_lock:
+                self.answers.published(t_ns, now_ns)
         msg = self.state_msg
         set_stamp(msg.header.stamp, t_ns)
         msg.position = q.tolist() + self.locked_values
@@ -352,7 +352,8 @@ class SerialBridgeNode(LifecycleNode):
             if refusal is not None:
                 self._refuse('stamps', f'effort_command refused: {refusal}')
                 return
-            age = self.answers.age(stamp_ns, now_ns)
+            with self.answers_lock:
+                age = self.answers.age(stamp_ns, now_ns)
             if age is not None and age > self.config.max_command_latency * 1e9:
                 self._refuse('late', f'effort_command refused: it answers the joint_states '
                              f'of {age * 1e-6:.1f} ms ago (max_command_latency '
@@ -373,12 +374,14 @@ class SerialBridgeNode(LifecycleNode):
             # Before the write: the next state may arrive (on the reader thread) before
             # the write returns.
             self.answered_tick = tick
-        self.answered = True
         seq = self._write(command)
         if seq is not None:
             self.counts['commands'] += 1
             self.enabled = True
             self.round_trip.command_sent(seq, now_ns * 1e-9)
+            if not self.lockstep:  # a cycle is complete when it went out in time
+                with self.answers_lock:
+                    self.answers.answered(stamp_ns, now_ns)
 
     def _send_safe(self, why: str) -> None:
         """The safe output (no ENABLE, zero torque: the drive holds), reported."""
@@ -452,9 +455,9 @@ class SerialBridgeNode(LifecycleNode):
             'torque_enabled': str(self.enabled),
         })
         self.window = {'rx': 0, 'tx': 0, 't': now}
-        cycles = self.counts['answered_on_time'] + self.counts['answered_late']
-        if cycles:
-            values['on_time_fraction'] = f"{self.counts['answered_on_time'] / cycles:.5f}"
+        if not self.lockstep:
+            with self.answers_lock:
+                values.update(self.answers.report().values())
         trip = self.round_trip.percentiles()
         if trip is not None:
             values['round_trip_p50_ms'] = f'{trip[0] * 1e3:.3f}'
