@@ -15,35 +15,66 @@ MS = 1_000_000  # [ns]
 
 
 def test_safe_state_ramps_from_the_last_command_to_a_hold_that_carries_joint1():
-    """Ramped in, the safe hold carries joint 1 (within 1 mm) and brings the arm to rest.
+    """Entered mid-lap, the safe state starts at the last command, stops the robot, holds.
 
-    Each torque step stays within (tau_hold - tau_last) x dt / ramp plus the hold's own
-    change over the period.
+    Its first torque is the last command; with no step limiting at all, each period's
+    change stays within the step bound (the stop's feed-forward and the fading offset
+    take half each, the PD follows a reference the robot can follow); joint 1 is then
+    held within 1 mm and the arm comes to rest where the stop planned it.
     """
     anat = load_model()
     plant = Plant(anat.model)
     safe = SafeState(anat.model, ramp=0.05)
     q0 = anat.neutral() + np.array([0.0, 0.5, -0.6, 0.7, -0.5])
     state = PlantState(q0, np.array([0.02, 0.3, -0.3, 0.4, 0.5]))
-    tau_last = np.array([150.0, 10.0, -8.0, 5.0, -3.0])  # a tracking torque, mid-lap
-    safe.enter(0, state.q, tau_last)
+    tau_last = np.array([70.0, 1.0, -0.8, 0.5, -0.3])  # a tracking torque, mid-lap
+    max_step = 0.02 * np.asarray(anat.model.effortLimit)
+    safe.enter(0, state.q, tau_last, state.v, max_step, MS)
     np.testing.assert_allclose(safe.torque(0, state.q, state.v), tau_last)
-    previous, target_before, q1 = tau_last, safe.hold.torque(state.q, state.v), []
-    worst = np.zeros(5)
+    previous, q1, worst = tau_last, [], np.zeros(5)
     for k in range(1, 3001):
-        target = safe.hold.torque(state.q, state.v)
         tau = safe.torque(k * MS, state.q, state.v)
-        # (s_k - s_k-1)(H_k - tau_last) + s_k-1 (H_k - H_k-1): the ramp and the hold
-        bound = (np.abs(target - tau_last) * min(1.0, 1e-3 / 0.05)
-                 + np.abs(target - target_before))
-        assert np.all(np.abs(tau - previous) <= bound + 1e-9), k
-        worst = np.maximum(worst, np.abs(tau - previous))
-        previous, target_before = tau, target
+        worst = np.maximum(worst, np.abs(tau - previous) / max_step)
+        previous = tau
         state = plant.step(state, tau, 1e-3)
         q1.append(state.q[0])
-    assert worst[0] < 10.0  # [N] per 1 ms on joint 1, 4 % of its effort limit
+    assert np.all(worst <= 1.0), worst
     assert max(q1[100:]) - min(q1[100:]) < 1e-3
     assert np.abs(state.v).max() < 1e-2
+    np.testing.assert_allclose(state.q, safe.q_hold, atol=5e-3)
+
+
+def test_the_stop_reference_comes_to_rest_at_half_the_entry_speed_times_T():
+    """The stop's reference: q0, v0 and zero acceleration on entry; at rest at q0 + v0 T/2.
+
+    Its velocity and acceleration are the derivatives of its position, and a faster
+    entry gets a longer stop (the feed-forward's jerk bound).
+    """
+    anat = load_model()
+    safe = SafeState(anat.model, ramp=0.05)
+    q0, v0 = anat.neutral(), np.array([0.3, -0.5, 0.0, 0.2, 0.0])
+    max_step = 0.02 * np.asarray(anat.model.effortLimit)
+    safe.enter(0, q0, None, v0, max_step, 2 * MS)
+    T = safe.stop_ns
+    q, v, a = safe.reference(0)
+    np.testing.assert_allclose(q, q0)
+    np.testing.assert_allclose(v, v0)
+    np.testing.assert_allclose(a, 0.0, atol=1e-12)
+    q, v, a = safe.reference(T)
+    np.testing.assert_allclose(q, q0 + v0 * T * 1e-9 / 2)
+    np.testing.assert_allclose(safe.q_hold, q)
+    np.testing.assert_allclose(v, 0.0, atol=1e-12)
+    np.testing.assert_allclose(safe.reference(3 * T)[0], q)
+    h = 10_000  # [ns]
+    for t in (0.2 * T, 0.5 * T, 0.8 * T):
+        lo, mid, hi = (safe.reference(int(x)) for x in (t - h, t, t + h))
+        np.testing.assert_allclose(mid[1], (hi[0] - lo[0]) / (2 * h * 1e-9), rtol=1e-6,
+                                   atol=1e-9)
+        np.testing.assert_allclose(mid[2], (hi[1] - lo[1]) / (2 * h * 1e-9), rtol=1e-5,
+                                   atol=1e-7)
+    slow = SafeState(anat.model, ramp=0.05)
+    slow.enter(0, q0, None, 0.1 * v0, max_step, 2 * MS)
+    assert 50 * MS <= slow.stop_ns < T
 
 
 def test_safe_state_needs_entry_and_a_positive_ramp():
@@ -106,52 +137,48 @@ def test_command_steps_are_bounded_from_the_last_command():
     assert limit_step(tau, None, bound) is tau
 
 
-def hold_entered_moving(rate: float, v1: float, slew_limited: bool
-                        ) -> tuple[np.ndarray, float, float]:
-    """Joint 1 over 2 s of a safe hold entered at ``v1`` [m/s]; its ramp; its steps.
+def hold_entered_moving(rate: float, v: list[float]) -> tuple[np.ndarray, float, np.ndarray]:
+    """Joint 1 over 2 s of a safe hold entered at ``v`` [m/s, rad/s]; its stop; its steps.
 
-    Returns q1 [m], the ramp [s] and the largest step during the ramp over the bound.
-    As the controller commands it: each step bounded while the hold ramps in; with
-    ``slew_limited`` for good.
+    Returns q1 [m], the stop's T [s] and per joint the largest step over the whole run
+    in units of the step bound. As the controller commands it: each step bounded while
+    the stop and the ramp run, the hold's feedback free after them.
     """
     anat = load_model()
     model = anat.model
     safe, plant = SafeState(model), Plant(model)
     q = anat.neutral()
     q[1:] = [0.6, -0.5, -0.5, -0.5]
-    state = PlantState(q.copy(), np.array([v1, 0.0, 0.0, 0.0, 0.0]))
+    state = PlantState(q.copy(), np.array(v, dtype=float))
     max_step = 0.02 * np.asarray(model.effortLimit)
     period_ns = int(1e9 / rate)
-    safe.enter(0, state.q, np.array([62.8, 0.0, 0.0, 0.0, 0.0]), state.v, max_step,
-               period_ns)
-    last = np.array([62.8, 0.0, 0.0, 0.0, 0.0])
-    q1, ramp_step = [], 0.0
+    last = np.array([62.8, 0.0, 0.0, 0.0, 0.0])  # a tracking torque, mid-lap
+    safe.enter(0, state.q, last, state.v, max_step, period_ns)
+    q1, worst = [], np.zeros(5)
     for k in range(int(2 * rate)):
         tau = safe.torque(k * period_ns, state.q, state.v)
-        ramping = safe.ramping(k * period_ns)
-        if slew_limited or ramping:
+        if safe.ramping(k * period_ns):
             tau = limit_step(tau, last, max_step)
-        if ramping:
-            ramp_step = max(ramp_step, float(np.max(np.abs(tau - last) / max_step)))
+        worst = np.maximum(worst, np.abs(tau - last) / max_step)
         last = tau
         state = plant.step(state, plant.saturate(tau), 1.0 / rate)
         q1.append(state.q[0])
-    return np.array(q1), safe.entry_ramp_ns * 1e-9, ramp_step
+    return np.array(q1), safe.stop_ns * 1e-9, worst
 
 
 @pytest.mark.parametrize('rate', [250.0, 500.0, 1000.0])
 def test_hold_entered_moving_settles_and_its_ramp_keeps_the_step_bound(rate):
-    """Entering the safe hold at 0.5 m/s: joint 1 settles within 10 cm, at any rate.
+    """Entering the safe state at speed: the stop keeps every step within the bound.
 
-    The ramp lasts long enough for its part of each period's change to stay within
-    the step bound. The same hold slew-limited by the step bound (as tracking commands
-    are) limit-cycles from stop to stop at 500 Hz: that is why the hold's feedback is
-    not rate-limited.
+    Joint 1 at 0.5 m/s (its limit), and every joint at the lap's speeds of the fault
+    tests: each period's change stays within the step bound over the whole run, the
+    hold after the stop too (its feedback is not rate-limited: it need not be), and
+    joint 1 settles within 10 cm. (The safe state of an earlier version held at the
+    position of entry at once: stopping 0.19 m/s it stepped joint 1 by 24 N a period,
+    5 times the bound, and sent it back up at 0.12 m/s.)
     """
-    q1, ramp, ramp_step = hold_entered_moving(rate, 0.5, slew_limited=False)
-    settled = q1[len(q1) // 2:]
-    assert np.ptp(settled) < 1e-4 and abs(q1 - 0.25).max() < 0.1  # 0.5 m/s: its limit
-    assert ramp >= 0.05 and ramp_step <= 1.0 + 1e-9
-    if rate == 500.0:
-        cycling, _, _ = hold_entered_moving(rate, 0.5, slew_limited=True)
-        assert np.ptp(cycling[len(cycling) // 2:]) > 0.3
+    for v in ([0.5, 0.0, 0.0, 0.0, 0.0], [-0.185, 0.34, -0.28, -0.64, -0.32]):
+        q1, stop, worst = hold_entered_moving(rate, v)
+        settled = q1[len(q1) // 2:]
+        assert np.ptp(settled) < 1e-4 and abs(q1 - 0.25).max() < 0.1
+        assert stop >= 0.05 and np.all(worst <= 1.0 + 1e-9), (v, worst)

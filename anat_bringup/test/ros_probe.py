@@ -285,6 +285,7 @@ def follow(out: str, state_topic: str = 'anat_mock_plant/true_joint_states') -> 
 
         def on_state(msg: JointState, info: dict[str, Any]) -> None:
             f.write(json.dumps({'t': time.monotonic(), 'rx': received(info),
+                                's': msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
                                 'q': list(msg.position), 'v': list(msg.velocity),
                                 'e': list(msg.effort)}) + '\n')
             f.flush()

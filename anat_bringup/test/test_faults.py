@@ -8,6 +8,8 @@ test lines them up with the moment it killed a node.
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import time
 from contextlib import ExitStack
@@ -57,15 +59,17 @@ def graph_files(tmp_path: Path, reaction: str) -> list[str]:
 
 
 def start_tracking(stack: ExitStack, args: list[str], domain: int, follow: Path, log: Path,
-                   deaf: list[str]) -> tuple[subprocess.Popen, float]:
-    """Start a controller and wait until it tracks; its process and its start time.
+                   deaf: list[str], listener: str = CONTROLLER
+                   ) -> tuple[subprocess.Popen, float]:
+    """Start a node and wait until the controller tracks; its process and its start time.
 
-    A controller that has not reported tracking 60 s after its start (the first start
-    waits for the IK's check of a 200 s plan, 16 s on a loaded machine) is killed and
-    started again, once, and noted in ``deaf``: on
-    Fast DDS, after several kill -9 in a row, a restarted node sometimes never receives
-    the plant's topic (over shared memory and over UDPv4 alike). The safety the test
-    checks does not depend on it: the drive holds meanwhile.
+    A node that has not let the controller report tracking 60 s after its start (the
+    first start waits for the IK's check of a 200 s plan, 16 s on a loaded machine) is
+    killed and started again, once, and noted in ``deaf`` (whether ``listener``, the
+    restarted node or the controller, said it heard no joint_states): on Fast DDS, after
+    several kill -9 in a row, a restarted node sometimes never receives the plant's
+    topic (over shared memory and over UDPv4 alike). The safety the test checks does not
+    depend on it: the drive, or the controller's safe state, holds meanwhile.
     """
     for attempt in range(2):
         started_at = time.monotonic()
@@ -75,7 +79,7 @@ def start_tracking(stack: ExitStack, args: list[str], domain: int, follow: Path,
                 follow, CONTROLLER, since, 'hierarchical control'), 60.0, f'{log.stem} to track')
             return proc, started_at
         except AssertionError:
-            heard = not status_since(follow, CONTROLLER, started_at, 'waiting for joint_states')
+            heard = not status_since(follow, listener, started_at, 'waiting for joint_states')
             deaf.append(f'{log.stem}: {"no report" if heard else "heard no joint_states"}')
             kill(proc)
     raise AssertionError(f'{log.stem} did not track in two starts: {deaf}')
@@ -160,26 +164,41 @@ def effort_steps(path: Path, since: float, until: float) -> np.ndarray:
 
 
 def takeover_step(path: Path, since: float) -> np.ndarray:
-    """|first command after ``since`` - the torque the plant applied just before it|."""
+    """Per joint, how far the first command after ``since`` is from the torque acting.
+
+    The torque acting as the controller knew it (applied in the state the command
+    answers, if the probe saw it) or as the drive applied it when the command arrived
+    (the newest state before it), whichever is nearer: the drive's own hold moves on
+    while a command is on its way (a restarted controller answered 6 periods late,
+    once), and while it catches up the state it answers is that old.
+    """
     got = samples(path)
     first = next(s for s in got if 'c' in s and s['rx'] > since)
-    applied = [s['e'][:5] for s in got if 'e' in s and since < s['rx'] < first['rx']]
+    applied = [s for s in got if 'e' in s and since < s['rx'] < first['rx']]
     assert applied, 'no applied torque seen before the first command'
-    return np.abs(np.array(first['c'][:5]) - np.array(applied[-1]))
+    answered = [s for s in applied if abs(s['s'] - first['s']) < 1e-6] or applied
+    command = np.array(first['c'][:5])
+    return np.minimum(np.abs(command - np.array(answered[-1]['e'][:5])),
+                      np.abs(command - np.array(applied[-1]['e'][:5])))
 
 
-def start_graph(stack: ExitStack, tmp_path: Path, domain: int, follow: Path) -> None:
-    """The follow probe, then every node (drive reaction 'hold'), until the controller tracks."""
+def start_graph(stack: ExitStack, tmp_path: Path, domain: int, follow: Path
+                ) -> dict[str, subprocess.Popen]:
+    """The follow probe, then every node (drive reaction 'hold'), until the controller tracks.
+
+    Returns each node's process by name.
+    """
     ros_args = graph_files(tmp_path, 'hold')
     stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
                                 domain, tmp_path / 'probe.log'))
     time.sleep(1.5)  # the probe is up before the nodes announce themselves
     t0 = time.monotonic()
-    for node in NODES:
-        stack.enter_context(started(node_args(node.module, *ros_args), domain,
-                                    tmp_path / f'{node.name}.log'))
+    procs = {node.name: stack.enter_context(started(node_args(node.module, *ros_args), domain,
+                                                    tmp_path / f'{node.name}.log'))
+             for node in NODES}
     wait_for(lambda: status_since(follow, CONTROLLER, t0, 'hierarchical control'), 90.0,
              'the controller to track')
+    return procs
 
 
 def estop(domain: int, on: bool) -> float:
@@ -218,6 +237,41 @@ def test_emergency_stop_holds_and_reset_resumes_without_a_torque_step(tmp_path):
     bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
     assert np.all(stopping <= bound), (stopping, bound)
     assert np.all(resumed <= bound), (resumed, bound, tracking)
+
+
+def test_a_stalled_controller_takes_over_from_the_drives_hold_without_a_step(tmp_path):
+    """SIGSTOP the controller mid-lap for about 0.5 s, then SIGCONT it.
+
+    Meanwhile the drive holds (joint 1 within 1 mm); resumed, the controller's
+    commands start from the torque the drive reports applying, not from its own last
+    command of half a second ago, and no command after it steps by more than the bound
+    (its safe state's stop and its resume blend included), until it tracks again.
+    """
+    domain = new_domain_id()
+    follow = tmp_path / 'follow.jsonl'
+    with ExitStack() as stack:
+        controller = start_graph(stack, tmp_path, domain, follow)[CONTROLLER]
+        time.sleep(1.0)
+        t_stop = time.monotonic()
+        os.killpg(controller.pid, signal.SIGSTOP)
+        try:
+            wait_for(lambda: status_since(follow, PLANT, t_stop,
+                                          "on_command_loss 'hold' engaged"), 3.0,
+                     'the plant to report its hold')
+            time.sleep(0.3)
+        finally:
+            os.killpg(controller.pid, signal.SIGCONT)
+        t_cont = time.monotonic()
+        wait_for(lambda: status_since(follow, CONTROLLER, t_cont, 'hierarchical control'),
+                 10.0, 'tracking after the stall')
+        time.sleep(1.0)
+        held = joint1_after(follow, t_stop + SETTLED, t_cont)
+        handover = takeover_step(follow, t_cont)
+        steps = effort_steps(follow, t_cont, time.monotonic())
+    assert held and max(held) - min(held) < 1e-3, (min(held), max(held))
+    bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
+    assert np.all(handover <= bound), (handover, bound)
+    assert np.all(steps <= bound), (steps, bound)
 
 
 def test_bad_input_battery_is_refused_counted_reported_and_safe(tmp_path):
@@ -304,12 +358,8 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(t
             time.sleep(0.5)
             held = joint1_after(follow, t_held, time.monotonic())
             assert held and max(held) - min(held) < 1e-3, (k, min(held), max(held))
-            procs[IK] = stack.enter_context(started(ik_args, domain,
-                                                    tmp_path / f'ik_{k + 1}.log'))
-            t_start = time.monotonic()
-            wait_for(lambda since=t_start: status_since(follow, CONTROLLER, since,
-                                                       'hierarchical control'),
-                     30.0, f'tracking again after IK restart {k}')
+            procs[IK], _ = start_tracking(stack, ik_args, domain, follow,
+                                          tmp_path / f'ik_{k + 1}', deaf, listener=IK)
         delays: list[float] = []
         for k in range(10):
             t_kill = kill(plant)

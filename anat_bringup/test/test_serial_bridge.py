@@ -14,6 +14,7 @@ import time
 from contextlib import ExitStack
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from ros_helpers import (
@@ -227,7 +228,10 @@ def test_a_silent_bridge_trips_the_mcu_watchdog_which_holds(tmp_path):
     """SIGSTOP the bridge for 1 s: the MCU's watchdog takes its reaction ('hold').
 
     Joint 1 is where it was when the bridge stopped (within 1 mm) once it resumes, and
-    the MCU's FAULT 4 (watchdog) shows in the bridge's log and /diagnostics.
+    the MCU's FAULT 4 (watchdog) shows in the bridge's log and /diagnostics. The STATE
+    frames that waited in the port's buffer meanwhile are not published as new: no
+    burst of joint_states after the resume (the controller, fed 150 ms of old states
+    at once, once shook joint 1 by 6 mm).
     """
     with ExitStack() as stack:
         rig = Link(stack, tmp_path)
@@ -246,7 +250,12 @@ def test_a_silent_bridge_trips_the_mcu_watchdog_which_holds(tmp_path):
                  'the FAULT in /diagnostics')
         time.sleep(1.0)
         after = joint1_after(follow, t_stop + 1.0, time.monotonic())
-        assert before and after
+        resumed = np.array([x['rx'] for x in samples(follow)
+                            if 'q' in x and x['rx'] > t_stop + 0.5])
+        assert before and after and len(resumed)
+        # At 500 Hz, 5 states in 10 ms; a buffer replayed at once would be tens.
+        burst = max(np.searchsorted(resumed, resumed + 0.01) - np.arange(len(resumed)))
+        assert burst <= 12, burst
         assert abs(after[0] - before[-1]) < 1e-3 and max(after) - min(after) < 1e-3, (
             before[-1], after[0], min(after), max(after))
 

@@ -75,6 +75,7 @@ class ControllerNode(Node):
         self.applied_msg: JointState | None = None  # the newest accepted joint_states
         # [N, N.m] the last command sent; None before the first and after a lost state
         self.last_tau: np.ndarray | None = None
+        self.last_sent_ns = 0  # [ns] steady clock, when last_tau was sent
         self.params.on_change(self._apply)
         # Warm the law's first-call paths (buffers, Pinocchio's pool) before the loop.
         neutral = self.anat.neutral()
@@ -277,11 +278,14 @@ class ControllerNode(Node):
             self._refuse('invalid', 1, f'no command: {exc}')
             return
         if tick.kind is TickKind.TRACK or self.safe.ramping(tick.t_ns):
-            # The step bound holds tracking and the hold's ramp-in; the hold's feedback
-            # is not rate-limited once it holds (a slew-limited PD limit-cycles).
-            torque = limit_step(torque, self.last_tau, self.max_step)
+            # The step bound holds tracking and the safe state's stop and ramp-in; the
+            # hold's feedback is not rate-limited once it holds (a slew-limited PD
+            # limit-cycles). After a gap (no command of ours acts) the step is bounded
+            # from the effort the drive reports applying: its own hold acted meanwhile.
+            torque = limit_step(torque, self._acting(), self.max_step)
         self.counts['ticks'] += 1
         self.last_tau = torque
+        self.last_sent_ns = steady_ns()
         # The command first (the loop waits for it), stamped with the state it answers;
         # then the records. The three messages are reused, filled in place.
         tau = torque.tolist()
@@ -318,16 +322,34 @@ class ControllerNode(Node):
             raise InvalidInput('joint_states has non-finite values')
         if tick.entered_hold or not self.safe.active:
             self.counts['holds'] += 1
-            # Ramp from our last command, or after a gap or a restart from what the
-            # drive reports applying (its own hold), so the hold steps no more than the
-            # bound; with neither, the full hold at once.
-            start = self.last_tau if self.last_tau is not None else self._applied()
+            # Ramp from what acts: our last command, or after a gap or a restart what
+            # the drive reports applying (its own hold), so the hold steps no more than
+            # the bound; with neither, the full hold at once.
+            start = self._acting()
+            if start is None:
+                start = self._applied()
             self.safe.enter(tick.t_ns, tick.q, start, tick.v, self.max_step, self.period_ns)
             why = ('emergency stop' if tick.reason == 'emergency_stop'
                    else 'no fresh joint_reference')
             self.get_logger().warning(f'{why}: safe hold at the measured position '
-                                      '(gravity + PD), ramped in')
+                                      '(a controlled stop, then gravity + PD), ramped in')
         return self.safe.torque(tick.t_ns, tick.q, tick.v)
+
+    def _acting(self) -> np.ndarray | None:
+        """The torque [N, N.m] acting on the robot now, as far as this node knows.
+
+        Our last command while we command. In real time, after a gap (none sent for
+        state_timeout: a lost state, a stall of this process) or before our first, the
+        effort the drive reports applying, since its own reaction may act by then.
+        (In lockstep the plant applies exactly our commands.) None when neither is
+        known.
+        """
+        if self.config.mode != 'realtime' or (
+                self.last_tau is not None
+                and steady_ns() - self.last_sent_ns <= self.config.state_timeout * 1e9):
+            return self.last_tau
+        applied = self._applied()
+        return applied if applied is not None else self.last_tau
 
     def _applied(self) -> np.ndarray | None:
         """The effort [N, N.m] the drive reported applying, if its state carried one."""

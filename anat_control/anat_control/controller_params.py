@@ -113,8 +113,10 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
                   'this from its arrival [s]', 1e-4, 3600.0, read_only=True),
         ParamSpec('frame_id', 'base_link', 'frame of tool_position', read_only=True),
         ParamSpec('safe_ramp', 0.05, 'the safe state (no fresh reference, emergency stop) '
-                  'ramps from the last command to the full hold over this time [s]', 1e-3,
-                  10.0, read_only=True),
+                  'stops the robot and ramps from the last command to the full hold over '
+                  'at least this time [s] (longer from a fast motion or a large offset, '
+                  'so each step stays within max_torque_step)', 1e-3, 10.0,
+                  read_only=True),
         ParamSpec('blend_time', 0.5, 'shortest blend from the measured state onto the '
                   'reference on re-entry into tracking [s]; longer when the offset needs '
                   'it (its speed stays within half the velocity limit)', 1e-3, 60.0,

@@ -1,14 +1,22 @@
 """The controller's safe state, and its bumpless way back into tracking. Pure (no rclpy).
 
 - :class:`SafeState`: where the controller goes on a lost reference, an emergency stop
-  or a soft limit it cannot honour: a hold at the *measured* position on entry with
-  gravity compensation and joint damping (:class:`anat_description.hold.GravityHold`),
-  never zero torque. It is ramped in from the last commanded torque over ``ramp`` [s]
-  or longer: per period the torque moves by at most (tau_last - tau_hold) x period /
-  ramp (within the step bound the caller gives), plus the hold's own change. The caller
-  bounds each command's step while the hold ramps in (:meth:`SafeState.ramping`), not
-  after: a PD whose output is slew-limited for good limit-cycles when it meets a moving
-  robot (at 500 Hz, entering at 0.5 m/s, joint 1 went from stop to stop).
+  or a soft limit it cannot honour: a controlled stop, then a hold against gravity
+  (IEC 60204-1 stop category 2), never zero torque. On entry it plans a stop from the
+  measured q0, v0: per joint v_r = v0 (1 - h(t/T)), h the quintic smoothstep, so the
+  reference comes to rest at q0 + v0 T / 2 with zero acceleration at both ends; T is at
+  least ``ramp`` and long enough that the feed-forward's own change per period (M_ii x
+  the reference's jerk) stays within half the step bound. The torque is the nominal
+  inverse dynamics along that reference (gravity included) plus the hold's PD
+  (:class:`anat_description.hold.GravityHold` gains) on the error to it, plus the
+  offset from the last command, tau_last - tau(q0, v0), fading out linearly over the
+  entry ramp (long enough that its part of a period's change is within the other half
+  of the bound). So the first safe command is the last command, and neither the ramp
+  nor the stop steps it by more than the bound, even when the robot moves fast. The
+  caller bounds each command's step while the stop and the ramp run
+  (:meth:`SafeState.ramping`), not after: a PD whose output is slew-limited for good
+  limit-cycles when a disturbance meets it. A robot at rest (v0 = 0) is held where it
+  was measured.
 - :class:`ResumeBlend`: on re-entry into tracking (after a hold, an e-stop reset, a lost
   state, or a restart of the controller while the reference kept moving) the reference
   the law sees starts at the measured state and joins the planned one over a quintic
@@ -31,6 +39,7 @@ from anat_description.hold import GravityHold, HoldConfig
 from anat_description.validation import require_positive
 
 _NS = 1e-9
+_JERK_PEAK = 10.0 / np.sqrt(3.0)  # max |h''| of the quintic smoothstep h
 
 
 def limit_step(tau: np.ndarray, last: np.ndarray | None, max_step: np.ndarray
@@ -48,44 +57,64 @@ def limit_step(tau: np.ndarray, last: np.ndarray | None, max_step: np.ndarray
 
 
 class SafeState:
-    """Hold at the measured position against gravity, ramped in from the last command."""
+    """A controlled stop from the measured state, then a hold against gravity, ramped in."""
 
     def __init__(self, model: pin.Model, hold: HoldConfig | None = None,
                  ramp: float = 0.05) -> None:
-        """``ramp`` [s] > 0 is the time from the last command to the full hold."""
+        """``ramp`` [s] > 0 is the shortest time from the last command to the full hold."""
         require_positive('safe_ramp', ramp)
+        self.model, self.data = model, model.createData()
         self.hold = GravityHold(model, hold)
         self.ramp_ns = int(ramp * 1e9)
-        self.entry_ramp_ns = self.ramp_ns  # this hold's ramp: longer for a larger change
+        self.entry_ramp_ns = self.ramp_ns  # this entry's ramp: longer for a larger offset
+        self.stop_ns = self.ramp_ns  # this entry's stop T: longer for a faster robot
         self.entered_ns: int | None = None
-        self.tau_last = np.zeros(int(model.nv))
+        n = int(model.nv)
+        self.q0, self.v0 = np.zeros(n), np.zeros(n)  # [m, rad], [m/s, rad/s] on entry
+        self.offset = np.zeros(n)  # [N, N.m] tau_last - the stop's torque on entry
 
     @property
     def active(self) -> bool:
         """Whether the safe state holds the robot now."""
         return self.entered_ns is not None
 
+    @property
+    def q_hold(self) -> np.ndarray:
+        """Where the robot is held once stopped [m, rad]: q0 + v0 T / 2."""
+        return self.q0 + self.v0 * (0.5 * self.stop_ns * _NS)
+
     def enter(self, t_ns: int, q: np.ndarray, tau_last: np.ndarray | None,
               v: np.ndarray | None = None, max_step: np.ndarray | None = None,
               period_ns: int = 0) -> None:
-        """Hold at ``q`` [m, rad] from ``t_ns``; ramp from ``tau_last`` [N, N.m].
+        """Stop from ``q`` [m, rad], ``v`` [m/s, rad/s] at ``t_ns``, from ``tau_last`` [N, N.m].
 
         ``tau_last`` None: this controller has commanded nothing yet (it just started, or
-        the state was lost), so the drive's own hold is what acts: no ramp, the safe hold
-        at once (a ramp from zero would drop joint 1). With ``max_step`` [N, N.m] and
-        ``period_ns`` [ns], the ramp lasts long enough that its own part of each
-        period's change stays within ``max_step`` from the hold's torque at the
-        measured q, ``v`` [m/s, rad/s] on entry (the hold's feedback is never
-        rate-limited: a slew-limited PD meeting a moving robot limit-cycles).
+        the state was lost), so the drive's own hold is what acts: no ramp, the safe
+        hold at once (a ramp from zero would drop joint 1). With ``max_step`` [N, N.m]
+        and ``period_ns`` [ns], the stop and the ramp last long enough that each one's
+        own part of a period's change stays within half of ``max_step``. ``v`` None is
+        taken as at rest.
         """
-        self.hold.engage(q)
+        self.q0 = np.array(q, dtype=float)
+        self.v0 = np.zeros_like(self.q0) if v is None else np.array(v, dtype=float)
         self.entered_ns = int(t_ns)
-        self.tau_last = (self.hold.torque(q, np.zeros_like(q)) if tau_last is None
-                         else np.array(tau_last, dtype=float))
+        self.hold.engage(self.q0)  # the PD gains from the inertia felt at q0
+        step = (None if max_step is None or period_ns <= 0
+                else np.asarray(max_step, dtype=float))
+        self.stop_ns = self.ramp_ns
+        if step is not None:
+            # The reference's jerk peaks at 5.7735 |v0| / T^2 (the quintic's h''):
+            # M_ii x jerk x period <= max_step / 2.
+            inertia = np.diag(pin.crba(self.model, self.data, self.q0))
+            dt = period_ns * _NS
+            needed = np.sqrt(2.0 * inertia * _JERK_PEAK * np.abs(self.v0) * dt / step)
+            self.stop_ns = max(self.ramp_ns, int(np.ceil(float(np.max(needed)) * 1e9)))
+        entry = self._stop_torque(self.entered_ns, self.q0, self.v0)
+        self.offset = (np.zeros_like(entry) if tau_last is None
+                       else np.array(tau_last, dtype=float) - entry)
         self.entry_ramp_ns = self.ramp_ns
-        if tau_last is not None and max_step is not None and period_ns > 0:
-            target = self.hold.torque(q, np.zeros_like(q) if v is None else v)
-            periods = float(np.max(np.abs(self.tau_last - target) / max_step))
+        if tau_last is not None and step is not None:
+            periods = float(np.max(2.0 * np.abs(self.offset) / step))
             self.entry_ramp_ns = max(self.ramp_ns, int(np.ceil(periods)) * int(period_ns))
 
     def leave(self) -> None:
@@ -93,16 +122,37 @@ class SafeState:
         self.entered_ns = None
 
     def ramping(self, t_ns: int) -> bool:
-        """Whether at ``t_ns`` the hold is still ramping in from the last command."""
-        return self.entered_ns is not None and t_ns - self.entered_ns < self.entry_ramp_ns
+        """Whether at ``t_ns`` the stop or the ramp from the last command still runs."""
+        return (self.entered_ns is not None
+                and t_ns - self.entered_ns < max(self.entry_ramp_ns, self.stop_ns))
+
+    def reference(self, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The stop's q_r [m, rad], v_r [m/s, rad/s], a_r [m/s^2, rad/s^2] at ``t_ns``."""
+        if self.entered_ns is None:
+            raise ConfigError('SafeState.reference() before enter()')
+        T = self.stop_ns * _NS
+        tau = min(1.0, max(0.0, (t_ns - self.entered_ns) / self.stop_ns))
+        t2, t3 = tau * tau, tau * tau * tau
+        h = 10.0 * t3 - 15.0 * t3 * tau + 6.0 * t3 * t2
+        h_d = 30.0 * t2 - 60.0 * t3 + 30.0 * t2 * t2
+        big_h = 2.5 * t3 * tau - 3.0 * t3 * t2 + t3 * t3  # the integral of h
+        return (self.q0 + self.v0 * (T * (tau - big_h)), self.v0 * (1.0 - h),
+                self.v0 * (-h_d / T))
+
+    def _stop_torque(self, t_ns: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        q_r, v_r, a_r = self.reference(t_ns)
+        tau = pin.rnea(self.model, self.data, q_r, v_r, a_r)
+        return tau + self.hold.kp * (q_r - q) + self.hold.kd * (v_r - v)
 
     def torque(self, t_ns: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The safe torque [N, N.m] at ``t_ns`` for the measured q, v (entered first)."""
         if self.entered_ns is None:
             raise ConfigError('SafeState.torque() before enter()')
         s = min(1.0, max(0.0, (t_ns - self.entered_ns) / self.entry_ramp_ns))
-        target = self.hold.torque(q, v)
-        return target if s >= 1.0 else (1.0 - s) * self.tau_last + s * target
+        tau = self._stop_torque(t_ns, q, v)
+        if s < 1.0:
+            tau = tau + (1.0 - s) * self.offset
+        return np.clip(tau, -self.hold.effort_limit, self.hold.effort_limit)
 
 
 class ResumeBlend:

@@ -30,7 +30,7 @@
     stamp_tolerance: 0.5
     # frame of tool_position (read-only)
     frame_id: "base_link"
-    # the safe state (no fresh reference, emergency stop) ramps from the last command to the full hold over this time [s] (read-only)
+    # the safe state (no fresh reference, emergency stop) stops the robot and ramps from the last command to the full hold over at least this time [s] (longer from a fast motion or a large offset, so each step stays within max_torque_step) (read-only)
     safe_ramp: 0.05
     # shortest blend from the measured state onto the reference on re-entry into tracking [s]; longer when the offset needs it (its speed stays within half the velocity limit) (read-only)
     blend_time: 0.5

@@ -17,7 +17,10 @@ answers, so that a plain ``ros2 run`` works.
 Safety: a non-finite command is never sent; one beyond the URDF effort limit is
 clamped and counted. A command older than ``command_timeout`` on this node's clock ->
 the safe output, reported. No STATE frame for ``state_timeout`` -> reported, and
-joint_states stops (it never republishes old data as new). The port disappearing ->
+joint_states stops (it never republishes old data as new: a STATE that waited in a
+buffer, after a stall of this process, is told by its MCU tick, whose lag behind its
+arrival stands out above the recent floor by more than ``state_timeout``; it is counted
+as ``stale_states`` and not published). The port disappearing ->
 reported; the node reopens it and handshakes again when it returns, with torque
 disabled until a fresh command arrives.
 
@@ -51,7 +54,7 @@ from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import STATE_QOS
-from anat_ros_util.stamps import set_stamp, stamp_refusal, steady_ns
+from anat_ros_util.stamps import QueueLag, set_stamp, stamp_refusal, steady_ns
 from anat_ros_util.throttle import KindThrottle, RecentReport
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -97,6 +100,8 @@ class SerialBridgeNode(LifecycleNode):
         self.silent_reported = False
         self.mcu: p.State | None = None
         self.last_tick: int | None = None
+        self.mcu_time_ns = 0  # [ns] the MCU's tick x period, unwrapped
+        self.buffered = QueueLag(int(self.config.state_timeout * 1e9))  # stale STATEs
         self.answered_tick: int | None = None  # lockstep: the state a COMMAND answered
         self.last_poll_ns = 0
         self.round_trip = RoundTrip()
@@ -107,8 +112,8 @@ class SerialBridgeNode(LifecycleNode):
         self.monitor = LoopMonitor(1e-3)
         self.counts = {'states': 0, 'commands': 0, 'clamped': 0, 'refused': 0,
                        'refused_names': 0, 'refused_non_finite': 0, 'refused_stamps': 0,
-                       'refused_late': 0,
-                       'dropped_states': 0, 'faults': 0, 'naks': 0, 'safe_outputs': 0,
+                       'refused_late': 0, 'dropped_states': 0, 'stale_states': 0,
+                       'faults': 0, 'naks': 0, 'safe_outputs': 0,
                        'reconnects': 0, 'link_losses': 0}
         self.window = {'rx': 0, 'tx': 0, 't': steady_ns()}
         self.last_fault: str | None = None
@@ -198,6 +203,8 @@ class SerialBridgeNode(LifecycleNode):
             self.last_command_ns = None  # torque stays disabled until a fresh command
             self.last_state_ns = steady_ns()
             self.last_tick = self.answered_tick = None
+            self.mcu_time_ns = 0
+            self.buffered = QueueLag(int(cfg.state_timeout * 1e9))  # a new MCU clock
             self.monitor = LoopMonitor(ident.period_us * 1e-6)
             with self.answers_lock:
                 self.answers = AnswerMonitor(ident.period_us * 1000)
@@ -299,13 +306,20 @@ class SerialBridgeNode(LifecycleNode):
         codec = self.codec
         if codec is None or len(state.joints) != codec.n:
             return
+        assert self.ident is not None
         if self.last_tick is not None:
             gap = (state.tick - self.last_tick) & 0xFFFFFFFF
             if gap == 0 and not self.lockstep:
                 return  # the same tick again: not new data
             self.counts['dropped_states'] += max(0, gap - 1)
+            self.mcu_time_ns += gap * self.ident.period_us * 1000
         self.last_tick = state.tick
         self.mcu = state
+        if not self.lockstep and self.buffered.stale(self.mcu_time_ns, now_ns):
+            # Sampled by the MCU longer ago than its arrival says: it waited in a buffer
+            # behind a stall of this process. Old data: not published, not fresh.
+            self.counts['stale_states'] += 1
+            return
         self.last_state_ns = now_ns
         self.silent_reported = False
         self.counts['states'] += 1
@@ -313,7 +327,6 @@ class SerialBridgeNode(LifecycleNode):
         self.round_trip.state_received(state.command_seq, now_ns * 1e-9)
         q, v, effort = codec.joint_values(state)
         if self.lockstep:
-            assert self.ident is not None
             t_ns = state.tick * self.ident.period_us * 1000
             if self.clock_pub is not None:
                 set_stamp(self.clock_msg.clock, t_ns)
