@@ -66,6 +66,33 @@ def test_watchdog_engages_once_the_command_arrived_longer_ago_than_the_timeout()
     assert not tick.step and tick.event is BrakeEvent.ON
 
 
+def test_a_late_command_is_not_applied_and_ends_the_one_in_force_after_its_grace():
+    """Late (the caller's judgement): not applied; the command in force lasts the grace.
+
+    A loop that only answers late hands over to the drive's reaction after the grace,
+    not after the whole timeout; an on-time command lifts the grace. A late command's
+    stamp is still checked.
+    """
+    watchdog = CommandWatchdog(100 * MS, TOLERANCE)
+    watchdog.tick(0)
+    assert watchdog.on_command(0, 0, TAU) is None
+    assert watchdog.on_command(1 * MS, 2 * MS, 2 * TAU, late_grace_ns=20 * MS) is None
+    tick = watchdog.tick(3 * MS)
+    assert tick.step
+    np.testing.assert_array_equal(tick.tau, TAU)  # the late one was not applied
+    assert watchdog.on_command(5 * MS, 10 * MS, 3 * TAU, late_grace_ns=20 * MS) is None
+    assert watchdog.tick(22 * MS).step  # the first late one's grace: 2 + 20 ms
+    tick = watchdog.tick(23 * MS)
+    assert not tick.step and tick.event is BrakeEvent.ON  # not the 100 ms timeout
+    assert watchdog.on_command(23 * MS, 24 * MS, 4 * TAU) is None  # on time again
+    tick = watchdog.tick(30 * MS)
+    assert tick.step and tick.event is BrakeEvent.OFF
+    np.testing.assert_array_equal(tick.tau, 4 * TAU)
+    assert watchdog.tick(120 * MS).step  # no grace left: the timeout again
+    assert watchdog.on_command(10 * TOLERANCE, 121 * MS, TAU, late_grace_ns=20 * MS)
+    assert watchdog.tick(123 * MS).step  # a refused stamp changes nothing
+
+
 def test_watchdog_judges_by_arrival_not_by_the_stamp():
     """A stamp in the future does not keep a command fresh: the arrival counts."""
     watchdog = CommandWatchdog(10 * MS, TOLERANCE)

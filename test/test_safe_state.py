@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from anat_control.reference_buffer import ReferencePoint
-from anat_control.safe_state import ResumeBlend, SafeState, limit_step
+from anat_control.safe_state import DriveEcho, ResumeBlend, SafeState, limit_step
 from anat_description.errors import ConfigError
 from anat_description.model import load_model
 from anat_hw_bridge.plant import Plant, PlantState
@@ -182,3 +182,23 @@ def test_hold_entered_moving_settles_and_its_ramp_keeps_the_step_bound(rate):
         settled = q1[len(q1) // 2:]
         assert np.ptp(settled) < 1e-4 and abs(q1 - 0.25).max() < 0.1
         assert stop >= 0.05 and np.all(worst <= 1.0 + 1e-9), (v, worst)
+
+
+def test_drive_echo_tells_the_drives_own_torque_from_ours():
+    """The reported effort is ours when it is one of the recent commands, within 10 %.
+
+    The drive's hold stopping a moving robot (132 N where we sent 59 N) is not; nothing
+    sent yet, or no effort reported, is no judgement.
+    """
+    limit = np.array([250.0, 20.0])
+    echo = DriveEcho(limit)
+    assert not echo.foreign(np.array([132.0, 0.0]))  # nothing sent yet
+    for tau in ([58.0, 0.2], [59.0, 0.2], [60.0, 0.3]):
+        echo.sent(np.array(tau))
+    assert not echo.foreign(np.array([58.5, 0.2]))  # applied a period or two late
+    assert not echo.foreign(np.array([70.0, 1.5]))  # within 10 % of each limit
+    assert echo.foreign(np.array([132.4, 0.2]))  # the drive's own hold
+    assert echo.foreign(np.array([59.0, 4.0]))  # on any one joint
+    assert not echo.foreign(None)
+    echo.clear()
+    assert not echo.foreign(np.array([132.4, 0.2]))

@@ -36,7 +36,7 @@ from anat_control.controller_params import CONTROLLER_SPEC, ControllerConfig
 from anat_control.laws import TorqueOutput, make_law
 from anat_control.reference_check import KINDS as REFUSAL_KINDS
 from anat_control.reference_check import JointLimits, screen_points
-from anat_control.safe_state import ResumeBlend, SafeState, limit_step
+from anat_control.safe_state import DriveEcho, ResumeBlend, SafeState, limit_step
 from anat_control.soft_limits import SoftLimits
 from anat_control.tick_policy import ControllerTickPolicy, Tick, TickKind
 from anat_description.errors import InvalidInput
@@ -76,13 +76,14 @@ class ControllerNode(Node):
         # [N, N.m] the last command sent; None before the first and after a lost state
         self.last_tau: np.ndarray | None = None
         self.last_sent_ns = 0  # [ns] steady clock, when last_tau was sent
+        self.echo = DriveEcho(np.asarray(model.effortLimit))  # the drive applies ours?
         self.params.on_change(self._apply)
         # Warm the law's first-call paths (buffers, Pinocchio's pool) before the loop.
         neutral = self.anat.neutral()
         self.output.compute(neutral, neutral * 0.0, neutral, neutral * 0.0, neutral * 0.0)
         self.fk_data = self.anat.model.createData()
         self.names = list(self.anat.joint_names)
-        self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0,
+        self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0, 'drive_acted': 0,
                        'soft_limited': 0, 'stale_states': 0, 'refused': 0,
                        'refused_joint_states': 0, 'refused_stamps': 0, 'refused_names': 0,
                        'refused_non_finite': 0, 'refused_invalid': 0, 'emergency_stops': 0,
@@ -155,8 +156,10 @@ class ControllerNode(Node):
             self.counts['stale_states'] += 1
             return
         self.lost_reported = False
-        # The effort the drive reports applying: kept as sent, read only on a hold entry.
+        # The effort the drive reports applying: kept as sent, read when it matters.
         self.applied_msg = msg
+        if self.config.mode == 'realtime' and self.echo.foreign(self._applied()):
+            self._drive_acts()
         tick = self.policy.on_state(stamp_ns, q, v, now_ns)
         if tick is not None:
             self._count_or_command(tick)
@@ -220,6 +223,19 @@ class ControllerNode(Node):
             self.get_logger().warning(f'emergency stop reset from the {source}: resuming')
         self.estop_pub.publish(Bool(data=on))
 
+    def _drive_acts(self) -> None:
+        """The drive applies its own torque (its hold, a brake): re-enter via the blend.
+
+        Each such state re-anchors the blend at the measured state, so when the drive
+        lets go the law starts from where the robot is, not from the error of its stop.
+        """
+        self.counts['drive_acted'] += 1
+        self.policy.drive_acts()
+        if self.throttle.allow('drive_acted', steady_ns()):
+            self.get_logger().warning('the drive applies its own torque, not effort_command '
+                                      '(its reaction to late or missing commands?): '
+                                      'tracking re-enters through the blend')
+
     def _refuse(self, kind: str, count: int, message: str) -> None:
         """Count ``count`` refused inputs of ``kind``; log at most once per kind per 5 s."""
         self.counts['refused'] += count
@@ -248,6 +264,7 @@ class ControllerNode(Node):
         """A tick without a fresh state: no command; a state that stops is reported at once."""
         self.counts['no_state'] += 1
         self.last_tau = None  # the drive's reaction acts now, not our last command
+        self.echo.clear()
         if self.policy.state is not None and not self.lost_reported:
             self.lost_reported = True
             self.get_logger().error('joint_states lost: none within state_timeout '
@@ -286,6 +303,7 @@ class ControllerNode(Node):
         self.counts['ticks'] += 1
         self.last_tau = torque
         self.last_sent_ns = steady_ns()
+        self.echo.sent(torque)
         # The command first (the loop waits for it), stamped with the state it answers;
         # then the records. The three messages are reused, filled in place.
         tau = torque.tolist()

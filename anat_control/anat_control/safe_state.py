@@ -17,6 +17,11 @@
   (:meth:`SafeState.ramping`), not after: a PD whose output is slew-limited for good
   limit-cycles when a disturbance meets it. A robot at rest (v0 = 0) is held where it
   was measured.
+- :class:`DriveEcho`: whether the drive applies this controller's commands, from the
+  effort it reports: when its own reaction acts instead (its hold after late or
+  missing commands, a brake), the robot stops while the reference moves on, and the
+  controller must re-enter through the blend once the drive lets go, not meet a
+  tracking error of the whole stop with the full gains.
 - :class:`ResumeBlend`: on re-entry into tracking (after a hold, an e-stop reset, a lost
   state, or a restart of the controller while the reference kept moving) the reference
   the law sees starts at the measured state and joins the planned one over a quintic
@@ -29,6 +34,8 @@
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 import pinocchio as pin
@@ -153,6 +160,35 @@ class SafeState:
         if s < 1.0:
             tau = tau + (1.0 - s) * self.offset
         return np.clip(tau, -self.hold.effort_limit, self.hold.effort_limit)
+
+
+class DriveEcho:
+    """Whether the effort the drive reports is one of this controller's recent commands."""
+
+    def __init__(self, effort_limit: np.ndarray, tolerance: float = 0.1,
+                 depth: int = 16) -> None:
+        """Ours when within ``tolerance`` x the effort limit of one of the last ``depth``.
+
+        (The drive applies a command one or a few periods after it answered a state; a
+        drive that reports measured current adds its ripple and lag, far below 10 %.)
+        """
+        self.scale = 1.0 / (tolerance * np.asarray(effort_limit, dtype=float))
+        self.recent: deque[np.ndarray] = deque(maxlen=depth)
+
+    def sent(self, tau: np.ndarray) -> None:
+        """Note a command [N, N.m] sent."""
+        self.recent.append(np.array(tau, dtype=float))
+
+    def clear(self) -> None:
+        """Nothing of ours acts (a gap, a restart): no judgement until we command again."""
+        self.recent.clear()
+
+    def foreign(self, applied: np.ndarray | None) -> bool:
+        """Whether ``applied`` [N, N.m] is none of the recent commands (the drive's own)."""
+        if applied is None or not self.recent or len(applied) != len(self.scale):
+            return False
+        return all(float(np.max(np.abs(applied - tau) * self.scale)) > 1.0
+                   for tau in self.recent)
 
 
 class ResumeBlend:

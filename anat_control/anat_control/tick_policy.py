@@ -124,6 +124,10 @@ class ControllerTickPolicy:
             return True
         return False
 
+    def drive_acts(self) -> None:
+        """The drive applies its own torque, not ours: the next TRACK re-enters (blend)."""
+        self.tracking = False
+
     def stale(self, now_ns: int) -> bool:
         """Whether at ``now_ns`` there is no state, or none arrived within ``state_timeout``."""
         return self.state is None or now_ns - self.arrival_ns > self.state_timeout_ns

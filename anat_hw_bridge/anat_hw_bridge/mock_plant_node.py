@@ -142,17 +142,19 @@ class MockPlantNode(Node):
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         if self.config.mode == 'realtime':
             arrival_wall_ns = steady_ns()
-            previous = self.watchdog.command
+            age = self.answers.age(stamp_ns, arrival_wall_ns)
+            grace_ns = int(self.config.max_command_latency * 1e9)
+            late = age is not None and age > grace_ns
+            # A late one answers a state that went out too long ago: computed from where
+            # the robot was, not where it is. Not applied; the newest on-time command
+            # stays, for at most max_command_latency more (the loop is too slow).
             refusal = self.watchdog.on_command(stamp_ns, self.get_clock().now().nanoseconds,
-                                               tau)
+                                               tau, grace_ns if late else None)
             if refusal is not None:
                 self._refuse('stamps', f'effort_command refused: {refusal}')
                 return
-            age = self.answers.age(stamp_ns, arrival_wall_ns)
-            if age is not None and age > self.config.max_command_latency * 1e9:
-                # It answers a state that went out too long ago: computed from where
-                # the robot was, not where it is. The newest fresh command stays.
-                self.watchdog.command = previous
+            if late:
+                assert age is not None
                 self._refuse('late', f'effort_command refused: it answers the state of '
                              f'{age * 1e-6:.1f} ms ago (max_command_latency '
                              f'{self.config.max_command_latency * 1e3:g} ms)')

@@ -76,7 +76,12 @@ class CommandWatchdog:
     ``timeout_ns``); otherwise the drive's command-loss reaction takes over, for that
     time too. So after a stall of the tick itself (the process did not run) the last
     command is not applied over the stall; the commands queued meanwhile count from
-    when they are read. ``max_gap_ns`` bounds one integration.
+    when they are read. ``max_gap_ns`` bounds one integration. A command refused as
+    late (it answers a state that went out too long ago, the caller's judgement) is not
+    applied, and it shortens the life of the one in force, computed from an older state
+    still: that one stays fresh for at most ``late_grace_ns`` after the refusal, unless
+    an on-time command comes (a loop too slow for the drive hands over to the drive's
+    reaction within that grace, not after the whole timeout).
     """
 
     def __init__(self, timeout_ns: int, stamp_tolerance_ns: int,
@@ -87,21 +92,36 @@ class CommandWatchdog:
         self.max_gap_ns = int(max_gap_ns)
         self.brake = Brake()
         self.command: tuple[int, np.ndarray] | None = None  # (arrival ns, tau)
+        self.late_deadline_ns: int | None = None  # the command in force ends here
         self.last_tick_ns: int | None = None
 
-    def on_command(self, stamp_ns: int, arrival_ns: int, tau: np.ndarray) -> str | None:
+    def on_command(self, stamp_ns: int, arrival_ns: int, tau: np.ndarray,
+                   late_grace_ns: int | None = None) -> str | None:
         """Store the command stamped ``stamp_ns`` that arrived at ``arrival_ns`` [ns].
 
+        ``late_grace_ns`` not None: the caller found it late; it is not stored, and the
+        command in force ends ``late_grace_ns`` after this arrival at the latest.
         Returns None, or why it was refused (its stamp too far from the arrival).
         """
         refusal = stamp_refusal(stamp_ns, arrival_ns, self.stamp_tolerance_ns)
-        if refusal is None:
+        if refusal is not None:
+            return refusal
+        if late_grace_ns is None:
             self.command = (int(arrival_ns), tau)
-        return refusal
+            self.late_deadline_ns = None
+        else:
+            deadline = int(arrival_ns) + int(late_grace_ns)
+            if self.late_deadline_ns is None or deadline < self.late_deadline_ns:
+                self.late_deadline_ns = deadline
+        return None
 
     def fresh(self, now_ns: int) -> bool:
-        """Whether at ``now_ns`` the newest command arrived within the timeout."""
-        return self.command is not None and now_ns - self.command[0] <= self.timeout_ns
+        """Whether at ``now_ns`` the newest command arrived within the timeout.
+
+        (And, after a late one, within its grace.)
+        """
+        return (self.command is not None and now_ns - self.command[0] <= self.timeout_ns
+                and (self.late_deadline_ns is None or now_ns <= self.late_deadline_ns))
 
     def tick(self, now_ns: int) -> PlantTick:
         """The decision of the tick at ``now_ns`` [ns]."""

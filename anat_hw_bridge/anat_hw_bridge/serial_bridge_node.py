@@ -96,6 +96,7 @@ class SerialBridgeNode(LifecycleNode):
         self.link_up = False
         self.enabled = False  # the last COMMAND sent carried ENABLE
         self.last_command_ns: int | None = None  # arrival of the newest good command
+        self.late_deadline_ns: int | None = None  # after a late command: the safe output
         self.last_state_ns: int | None = None  # arrival of the newest STATE
         self.silent_reported = False
         self.mcu: p.State | None = None
@@ -200,7 +201,7 @@ class SerialBridgeNode(LifecycleNode):
         with self.lock:
             self.port, self.codec, self.ident, self.decoder = port, codec, ident, decoder
             self.seq, self.enabled, self.link_up = 1, False, True
-            self.last_command_ns = None  # torque stays disabled until a fresh command
+            self.last_command_ns = self.late_deadline_ns = None  # torque off until a fresh command
             self.last_state_ns = steady_ns()
             self.last_tick = self.answered_tick = None
             self.mcu_time_ns = 0
@@ -368,11 +369,17 @@ class SerialBridgeNode(LifecycleNode):
             with self.answers_lock:
                 age = self.answers.age(stamp_ns, now_ns)
             if age is not None and age > self.config.max_command_latency * 1e9:
+                # Not sent; the command in force (from an older state still) stays for
+                # at most max_command_latency more, then the safe output (_watch).
+                deadline = now_ns + int(self.config.max_command_latency * 1e9)
+                if self.late_deadline_ns is None or deadline < self.late_deadline_ns:
+                    self.late_deadline_ns = deadline
                 self._refuse('late', f'effort_command refused: it answers the joint_states '
                              f'of {age * 1e-6:.1f} ms ago (max_command_latency '
                              f'{self.config.max_command_latency * 1e3:g} ms)')
                 return
         self.last_command_ns = now_ns
+        self.late_deadline_ns = None
         if not (self.active and self.codec is not None and self.link_up):
             return
         if self.mcu is not None and self.mcu.status & p.ST_ESTOP:
@@ -437,10 +444,13 @@ class SerialBridgeNode(LifecycleNode):
                 self.last_poll_ns = now_ns
                 self._write(p.Heartbeat())  # the MCU sends its STATE again
             return
-        stale = (self.last_command_ns is None
+        late = self.late_deadline_ns is not None and now_ns > self.late_deadline_ns
+        stale = (self.last_command_ns is None or late
                  or now_ns - self.last_command_ns > self.config.command_timeout * 1e9)
         if stale and self.enabled:
-            self._send_safe(f'no effort_command within {self.config.command_timeout:g} s')
+            self._send_safe('effort_command only late (max_command_latency '
+                            f'{self.config.max_command_latency:g} s)' if late else
+                            f'no effort_command within {self.config.command_timeout:g} s')
         elif stale and now_ns - self.last_poll_ns > 0.1e9:
             self.last_poll_ns = now_ns
             self._write(p.Heartbeat())
