@@ -156,11 +156,21 @@ def effort_steps(path: Path, since: float, until: float) -> np.ndarray:
     some, so the change between two it saw is divided by the periods between their
     stamps. (The applied torque may step by several of these when commands bunch up
     behind a stall of the loop: the plant applies the newest.)
+
+    When the drive took over in between (its hold, after late or missing commands), the
+    torque acting was the drive's, not the previous command: a command within the bound
+    of the effort applied in the state it answers (if the probe saw it) steps no more
+    than that from what acted.
     """
-    seen = [s for s in samples(path) if 'c' in s and since <= s['rx'] <= until]
+    got = samples(path)
+    applied = {round(s['s'], 6): s['e'][:5] for s in got if 'e' in s}
+    seen = [s for s in got if 'c' in s and since <= s['rx'] <= until]
     efforts = np.array([s['c'][:5] for s in seen])
     periods = np.maximum(1.0, np.round(np.diff([s['s'] for s in seen]) * RATE))
-    return (np.abs(np.diff(efforts, axis=0)) / periods[:, None]).max(axis=0)
+    steps = np.abs(np.diff(efforts, axis=0)) / periods[:, None]
+    unseen = [np.inf] * 5  # the probe missed that state: the step between commands
+    acting = np.array([applied.get(round(s['s'], 6), unseen) for s in seen[1:]])
+    return np.minimum(steps, np.abs(efforts[1:] - acting)).max(axis=0)
 
 
 def takeover_step(path: Path, since: float) -> np.ndarray:
