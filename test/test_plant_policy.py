@@ -10,6 +10,7 @@ from anat_hw_bridge.plant_policy import (
     Brake,
     BrakeEvent,
     CommandWatchdog,
+    LateGrace,
     LockstepStepper,
 )
 
@@ -229,3 +230,14 @@ def test_the_age_of_an_answered_state_is_the_loops_delay_on_this_clock():
     oldest_stamp, oldest_sent = next(iter(answers.open.items()))
     assert oldest_stamp > 5_000_000
     assert answers.age(5_000_000, 200_000_000) == 200_000_000 - oldest_sent
+
+
+def test_late_grace_keeps_the_earliest_deadline_until_an_on_time_command():
+    """Two late commands: the first one's deadline holds; an on-time one lifts it."""
+    grace = LateGrace()
+    assert not grace.expired(10**12)
+    grace.late(2 * MS, 20 * MS)
+    grace.late(10 * MS, 20 * MS)
+    assert not grace.expired(22 * MS) and grace.expired(23 * MS)
+    grace.on_time()
+    assert not grace.expired(10**12)

@@ -35,8 +35,6 @@
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 import pinocchio as pin
 
@@ -173,22 +171,24 @@ class DriveEcho:
         drive that reports measured current adds its ripple and lag, far below 10 %.)
         """
         self.scale = 1.0 / (tolerance * np.asarray(effort_limit, dtype=float))
-        self.recent: deque[np.ndarray] = deque(maxlen=depth)
+        self.recent = np.zeros((int(depth), len(self.scale)))  # a ring of commands
+        self.count = 0  # commands noted since the last clear
 
     def sent(self, tau: np.ndarray) -> None:
         """Note a command [N, N.m] sent."""
-        self.recent.append(np.array(tau, dtype=float))
+        self.recent[self.count % len(self.recent)] = tau
+        self.count += 1
 
     def clear(self) -> None:
         """Nothing of ours acts (a gap, a restart): no judgement until we command again."""
-        self.recent.clear()
+        self.count = 0
 
     def foreign(self, applied: np.ndarray | None) -> bool:
         """Whether ``applied`` [N, N.m] is none of the recent commands (the drive's own)."""
-        if applied is None or not self.recent or len(applied) != len(self.scale):
+        if applied is None or not self.count:
             return False
-        return all(float(np.max(np.abs(applied - tau) * self.scale)) > 1.0
-                   for tau in self.recent)
+        recent = self.recent[:min(self.count, len(self.recent))]
+        return bool(np.min(np.max(np.abs(recent - applied) * self.scale, axis=1)) > 1.0)
 
 
 class ResumeBlend:

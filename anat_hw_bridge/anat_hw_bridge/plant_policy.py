@@ -65,6 +65,32 @@ class PlantTick:
     event: BrakeEvent | None
 
 
+class LateGrace:
+    """After a command refused as late, how long the one in force may still act.
+
+    A loop that answers too late hands over to the drive's reaction within the grace,
+    not after the whole command timeout; an on-time command lifts it. Pure.
+    """
+
+    def __init__(self) -> None:
+        """No late command: no deadline."""
+        self.deadline_ns: int | None = None
+
+    def late(self, arrival_ns: int, grace_ns: int) -> None:
+        """A late command arrived at ``arrival_ns``: the one in force ends ``grace_ns`` on."""
+        deadline = int(arrival_ns) + int(grace_ns)
+        if self.deadline_ns is None or deadline < self.deadline_ns:
+            self.deadline_ns = deadline
+
+    def on_time(self) -> None:
+        """An on-time command: no deadline."""
+        self.deadline_ns = None
+
+    def expired(self, now_ns: int) -> bool:
+        """Whether at ``now_ns`` the command in force is past its grace."""
+        return self.deadline_ns is not None and now_ns > self.deadline_ns
+
+
 class CommandWatchdog:
     """Real-time command freshness, judged by arrival on the receiver's clock.
 
@@ -92,7 +118,7 @@ class CommandWatchdog:
         self.max_gap_ns = int(max_gap_ns)
         self.brake = Brake()
         self.command: tuple[int, np.ndarray] | None = None  # (arrival ns, tau)
-        self.late_deadline_ns: int | None = None  # the command in force ends here
+        self.grace = LateGrace()  # after a late command, the one in force ends here
         self.last_tick_ns: int | None = None
 
     def on_command(self, stamp_ns: int, arrival_ns: int, tau: np.ndarray,
@@ -108,11 +134,9 @@ class CommandWatchdog:
             return refusal
         if late_grace_ns is None:
             self.command = (int(arrival_ns), tau)
-            self.late_deadline_ns = None
+            self.grace.on_time()
         else:
-            deadline = int(arrival_ns) + int(late_grace_ns)
-            if self.late_deadline_ns is None or deadline < self.late_deadline_ns:
-                self.late_deadline_ns = deadline
+            self.grace.late(arrival_ns, late_grace_ns)
         return None
 
     def fresh(self, now_ns: int) -> bool:
@@ -121,7 +145,7 @@ class CommandWatchdog:
         (And, after a late one, within its grace.)
         """
         return (self.command is not None and now_ns - self.command[0] <= self.timeout_ns
-                and (self.late_deadline_ns is None or now_ns <= self.late_deadline_ns))
+                and not self.grace.expired(now_ns))
 
     def tick(self, now_ns: int) -> PlantTick:
         """The decision of the tick at ``now_ns`` [ns]."""

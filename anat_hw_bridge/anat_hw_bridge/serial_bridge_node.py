@@ -46,7 +46,7 @@ from sensor_msgs.msg import JointState
 from anat_description.errors import AnatError, InvalidInput, ProtocolError
 from anat_hw_bridge import protocol as p
 from anat_hw_bridge.link import Calibration, LinkCodec, RoundTrip
-from anat_hw_bridge.plant_policy import AnswerMonitor
+from anat_hw_bridge.plant_policy import AnswerMonitor, LateGrace
 from anat_hw_bridge.serial_bridge_params import SERIAL_BRIDGE_SPEC
 from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from anat_ros_util.loop_monitor import LoopMonitor
@@ -96,7 +96,7 @@ class SerialBridgeNode(LifecycleNode):
         self.link_up = False
         self.enabled = False  # the last COMMAND sent carried ENABLE
         self.last_command_ns: int | None = None  # arrival of the newest good command
-        self.late_deadline_ns: int | None = None  # after a late command: the safe output
+        self.grace = LateGrace()  # after a late command: the safe output once it ends
         self.last_state_ns: int | None = None  # arrival of the newest STATE
         self.silent_reported = False
         self.mcu: p.State | None = None
@@ -201,7 +201,8 @@ class SerialBridgeNode(LifecycleNode):
         with self.lock:
             self.port, self.codec, self.ident, self.decoder = port, codec, ident, decoder
             self.seq, self.enabled, self.link_up = 1, False, True
-            self.last_command_ns = self.late_deadline_ns = None  # torque off until a fresh command
+            self.last_command_ns = None  # torque stays disabled until a fresh command
+            self.grace = LateGrace()
             self.last_state_ns = steady_ns()
             self.last_tick = self.answered_tick = None
             self.mcu_time_ns = 0
@@ -371,15 +372,13 @@ class SerialBridgeNode(LifecycleNode):
             if age is not None and age > self.config.max_command_latency * 1e9:
                 # Not sent; the command in force (from an older state still) stays for
                 # at most max_command_latency more, then the safe output (_watch).
-                deadline = now_ns + int(self.config.max_command_latency * 1e9)
-                if self.late_deadline_ns is None or deadline < self.late_deadline_ns:
-                    self.late_deadline_ns = deadline
+                self.grace.late(now_ns, int(self.config.max_command_latency * 1e9))
                 self._refuse('late', f'effort_command refused: it answers the joint_states '
                              f'of {age * 1e-6:.1f} ms ago (max_command_latency '
                              f'{self.config.max_command_latency * 1e3:g} ms)')
                 return
         self.last_command_ns = now_ns
-        self.late_deadline_ns = None
+        self.grace.on_time()
         if not (self.active and self.codec is not None and self.link_up):
             return
         if self.mcu is not None and self.mcu.status & p.ST_ESTOP:
@@ -444,7 +443,7 @@ class SerialBridgeNode(LifecycleNode):
                 self.last_poll_ns = now_ns
                 self._write(p.Heartbeat())  # the MCU sends its STATE again
             return
-        late = self.late_deadline_ns is not None and now_ns > self.late_deadline_ns
+        late = self.grace.expired(now_ns)
         stale = (self.last_command_ns is None or late
                  or now_ns - self.last_command_ns > self.config.command_timeout * 1e9)
         if stale and self.enabled:
