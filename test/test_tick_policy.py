@@ -93,6 +93,7 @@ def test_emergency_stop_latches_the_hold_until_reset_then_tracking_blends_back()
     state(p, 11 * MS, q=0.011)
     tick = p.on_timer(11 * MS)
     assert tick.kind is TickKind.HOLD and tick.reason == 'emergency_stop' and tick.entered_hold
+    np.testing.assert_allclose(tick.planned.q, 0.011)  # the error is against the plan
     state(p, 300 * MS, q=0.02)
     assert p.on_timer(300 * MS).kind is TickKind.HOLD  # latched
     p.reset()
@@ -118,6 +119,7 @@ def test_hold_without_any_reference_rests_where_the_robot_is():
     tick = p.on_timer(1 * MS)
     assert tick.kind is TickKind.HOLD and tick.entered_hold
     np.testing.assert_allclose(tick.reference.q, 0.25)
+    assert tick.planned is None  # no plan: the controller reports no tracking error
     state(p, 2 * MS, q=0.20)
     np.testing.assert_allclose(p.on_timer(2 * MS).reference.q, 0.25)
 

@@ -89,14 +89,18 @@ def run(args: Sequence[str], domain_id: int, timeout: float) -> subprocess.Compl
 
 
 def experiment(out: Path, domain_id: int, *options: str, timeout: float = 240.0,
-               exported: bool = False) -> tuple[subprocess.CompletedProcess, dict]:
+               exported: bool = False, bag: bool = False
+               ) -> tuple[subprocess.CompletedProcess, dict]:
     """Run ``anat_experiment`` and return its result and its metrics.json.
 
     The domain goes as ``--domain-id``, or with ``exported`` only as ROS_DOMAIN_ID.
+    Without ``bag`` the run records no bag (``--no-bag``): the tests of the bag and the
+    report record their own.
     """
     domain = [] if exported else ['--domain-id', str(domain_id)]
-    result = run(['-m', 'anat_bringup.experiment_cli', '--out', str(out), *domain, *options],
-                 domain_id, timeout)
+    recording = [] if bag else ['--no-bag']
+    result = run(['-m', 'anat_bringup.experiment_cli', '--out', str(out), *domain,
+                  *recording, *options], domain_id, timeout)
     path = out / 'metrics.json'
     metrics = json.loads(path.read_text()) if path.exists() else {}
     return result, metrics
@@ -121,17 +125,32 @@ def leftover_processes(marker: str) -> list[str]:
 
 
 # The follow probe's lines (ros_probe.py follow) ----------------------------------
+#: path -> (bytes parsed so far, the lines parsed from them): a long run's probe file
+#: grows to tens of MB, and a poll that parsed all of it again took seconds.
+_PARSED: dict[Path, tuple[int, list[dict[str, Any]]]] = {}
+
+
 def samples(path: Path) -> list[dict[str, Any]]:
-    """The probe's lines so far (a last line still being written is left out)."""
-    out = []
+    """The probe's lines so far (a last line still being written is left out).
+
+    Read incrementally: only the bytes written since the last call are parsed.
+    """
     if not path.is_file():  # the probe has not opened it yet
-        return out
-    for line in path.read_text().splitlines():
+        return []
+    offset, rows = _PARSED.get(path, (0, []))
+    with path.open('rb') as stream:
+        if stream.seek(0, 2) < offset:  # a new file at the same path
+            offset, rows = 0, []
+        stream.seek(offset)
+        data = stream.read()
+    complete = data[:data.rfind(b'\n') + 1]
+    for line in complete.splitlines():
         try:
-            out.append(json.loads(line))
+            rows.append(json.loads(line))
         except json.JSONDecodeError:
             pass
-    return out
+    _PARSED[path] = (offset + len(complete), rows)
+    return list(rows)
 
 
 def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:

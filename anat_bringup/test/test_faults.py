@@ -173,18 +173,22 @@ def effort_steps(path: Path, since: float, until: float) -> np.ndarray:
     return np.minimum(steps, np.abs(efforts[1:] - acting)).max(axis=0)
 
 
-def takeover_step(path: Path, since: float) -> np.ndarray:
+def takeover_step(path: Path, since: float, acting_since: float | None = None) -> np.ndarray:
     """Per joint, how far the first command after ``since`` is from the torque acting.
 
     The torque acting as the controller knew it (applied in the state the command
     answers, if the probe saw it) or as the drive applied it when the command arrived
     (the newest state before it), whichever is nearer: the drive's own hold moves on
     while a command is on its way (a restarted controller answered 6 periods late,
-    once), and while it catches up the state it answers is that old.
+    once), and while it catches up the state it answers is that old. The acting torque
+    is looked for in the states received after ``acting_since`` (default ``since``): a
+    controller resumed from SIGSTOP answers what it had received before the probe sees
+    a new state.
     """
     got = samples(path)
     first = next(s for s in got if 'c' in s and s['rx'] > since)
-    applied = [s for s in got if 'e' in s and since < s['rx'] < first['rx']]
+    start = since if acting_since is None else acting_since
+    applied = [s for s in got if 'e' in s and start < s['rx'] < first['rx']]
     assert applied, 'no applied torque seen before the first command'
     answered = [s for s in applied if abs(s['s'] - first['s']) < 1e-6] or applied
     command = np.array(first['c'][:5])
@@ -276,7 +280,7 @@ def test_a_stalled_controller_takes_over_from_the_drives_hold_without_a_step(tmp
                  10.0, 'tracking after the stall')
         time.sleep(1.0)
         held = joint1_after(follow, t_stop + SETTLED, t_cont)
-        handover = takeover_step(follow, t_cont)
+        handover = takeover_step(follow, t_cont, acting_since=t_stop)
         steps = effort_steps(follow, t_cont, time.monotonic())
     assert held and max(held) - min(held) < 1e-3, (min(held), max(held))
     bound = STEP_BOUND * EFFORT_LIMIT + 1e-9

@@ -76,6 +76,8 @@ class ControllerNode(Node):
         # [N, N.m] the last command sent; None before the first and after a lost state
         self.last_tau: np.ndarray | None = None
         self.last_sent_ns = 0  # [ns] steady clock, when last_tau was sent
+        # HOLD: the step bound still binds after the ramp (released once it does not)
+        self.hold_catching_up = False
         self.echo = DriveEcho(np.asarray(model.effortLimit))  # the drive applies ours?
         self.params.on_change(self._apply)
         # Warm the law's first-call paths (buffers, Pinocchio's pool) before the loop.
@@ -92,7 +94,7 @@ class ControllerNode(Node):
         self.refusal = RecentReport()  # the newest refused input, for /diagnostics
         self.limits: dict[tuple[str, ...], JointLimits] = {}  # per name order
         self.stamp_tolerance_ns = int(self.config.stamp_tolerance * 1e9)
-        self.queue_lag = QueueLag(int(self.config.state_timeout * 1e9))
+        self.queue_lag = QueueLag(int(self.config.max_state_lag * 1e9))
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
 
@@ -126,7 +128,7 @@ class ControllerNode(Node):
                                    self.anat.model)
         self.policy.set_timeouts(int(config.state_timeout * 1e9),
                                  int(config.reference_timeout * 1e9))
-        self.queue_lag.limit_ns = int(config.state_timeout * 1e9)
+        self.queue_lag.limit_ns = int(config.max_state_lag * 1e9)
         self.get_logger().info(f'gains now kp = {list(config.gains.kp)}, '
                                f'kd = {list(config.gains.kd)}')
 
@@ -151,8 +153,9 @@ class ControllerNode(Node):
             self._refuse('stamps', 1, f'joint_states refused: {refusal}')
             return
         if self.config.mode == 'realtime' and self.queue_lag.stale(stamp_ns, now_ns):
-            # It waited in a queue behind a stall longer than the state timeout: it is
-            # no fresh state, however late its callback runs.
+            # It waited in the queue (behind a stall, or a loop that fell behind) longer
+            # than max_state_lag: no fresh state, however late its callback runs; the
+            # newer ones queued behind it are answered instead.
             self.counts['stale_states'] += 1
             return
         self.lost_reported = False
@@ -280,7 +283,6 @@ class ControllerNode(Node):
         self.monitor.tick((steady_ns() if self.config.mode == 'realtime'
                            else tick.t_ns) * 1e-9)
         q, v, ref = tick.q, tick.v, tick.reference
-        planned = tick.planned if tick.planned is not None else ref
         try:
             if tick.kind is TickKind.HOLD:
                 torque = self._safe_torque(tick)
@@ -294,12 +296,19 @@ class ControllerNode(Node):
         except InvalidInput as exc:
             self._refuse('invalid', 1, f'no command: {exc}')
             return
-        if tick.kind is TickKind.TRACK or self.safe.ramping(tick.t_ns):
+        if (tick.kind is TickKind.TRACK or self.safe.ramping(tick.t_ns)
+                or self.hold_catching_up):
             # The step bound holds tracking and the safe state's stop and ramp-in; the
             # hold's feedback is not rate-limited once it holds (a slew-limited PD
-            # limit-cycles). After a gap (no command of ours acts) the step is bounded
+            # limit-cycles), but only from a tick where the bound no longer binds, so
+            # that handing over to it steps no more than the bound either (a drive that
+            # took over mid-stop had left the command 160 N from the hold's at the
+            # ramp's end). After a gap (no command of ours acts) the step is bounded
             # from the effort the drive reports applying: its own hold acted meanwhile.
-            torque = limit_step(torque, self._acting(), self.max_step)
+            limited = limit_step(torque, self._acting(), self.max_step)
+            self.hold_catching_up = (tick.kind is TickKind.HOLD
+                                     and not np.array_equal(limited, torque))
+            torque = limited
         self.counts['ticks'] += 1
         self.last_tau = torque
         self.last_sent_ns = steady_ns()
@@ -310,12 +319,14 @@ class ControllerNode(Node):
         set_stamp(self.command_msg.header.stamp, tick.stamp_ns)
         self.command_msg.effort = tau
         self.command_pub.publish(self.command_msg)
-        error = self.error_msg
-        set_stamp(error.header.stamp, tick.t_ns)
-        error.position = (planned.q - q).tolist()  # against the plan, not the blend
-        error.velocity = (planned.v - v).tolist()
-        error.effort = tau
-        self.error_pub.publish(error)
+        planned = tick.planned
+        if planned is not None:  # none while holding for want of a reference: no plan
+            error = self.error_msg
+            set_stamp(error.header.stamp, tick.t_ns)
+            error.position = (planned.q - q).tolist()  # against the plan, not the blend
+            error.velocity = (planned.v - v).tolist()
+            error.effort = tau
+            self.error_pub.publish(error)
         tool = self.tool_msg
         set_stamp(tool.header.stamp, tick.stamp_ns)
         tool.point.x, tool.point.y, tool.point.z = self.anat.tool_position(
@@ -399,12 +410,18 @@ class ControllerNode(Node):
                 if newest is None else
                 f'joint_reference lost: its newest point is {(now_ns - newest) * 1e-6:.0f} '
                 'ms old; safe hold (gravity + PD) at the measured position')
-        elif self.refusal.recent(steady_ns()) is not None:
-            level, message = WARN, f'refused input: {self.refusal.message}'
-        elif self.soft_report.recent(steady_ns()) is not None:
-            level, message = WARN, str(self.soft_report.message)
         else:
             level, message = OK, f'{self.config.controller} control'
+        # A recent refusal or soft-limit bound is said beside any state of the loop (a
+        # refusal during a hold is news too), at WARN at least.
+        notes = [text for text in (
+            None if self.refusal.recent(steady_ns()) is None
+            else f'refused input: {self.refusal.message}',
+            None if self.soft_report.recent(steady_ns()) is None
+            else str(self.soft_report.message)) if text is not None]
+        if notes:
+            message = '; '.join(notes if level == OK else [message, *notes])
+            level = max(level, WARN)
         state_age = ('none' if state is None
                      else f'{(now_ns - self.policy.arrival_ns) * 1e-6:.1f}')
         newest = self.policy.buffer.newest_ns

@@ -41,6 +41,7 @@ class ControllerConfig:
     hold: HoldConfig = HoldConfig()
     max_torque_step: float = 0.02  # fraction of each effort limit, per command
     soft_limits: SoftLimitConfig = SoftLimitConfig()
+    max_state_lag: float = 0.01  # [s] longest wait of a joint_states in the queue answered
 
     def __post_init__(self) -> None:
         """Check the fields; raise ConfigError naming field, value and rule."""
@@ -62,6 +63,7 @@ class ControllerConfig:
         require_positive('safe_ramp', self.safe_ramp)
         require_positive('blend_time', self.blend_time)
         require_positive('max_torque_step', self.max_torque_step)
+        require_positive('max_state_lag', self.max_state_lag)
 
     def for_joints(self, n: int) -> ControllerConfig:
         """Return the config with gains checked against ``n`` active joints."""
@@ -83,7 +85,8 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                             SoftLimitConfig(bool(values['soft_limits']),
                                             float(values['soft_limit_margin']),
                                             float(values['soft_limit_k_position']),
-                                            float(values['soft_limit_k_velocity'])))
+                                            float(values['soft_limit_k_velocity'])),
+                            float(values['max_state_lag']))
 
 
 _G = HierarchicalConfig()
@@ -109,6 +112,11 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
         ParamSpec('state_timeout', 0.05, 'realtime: no command once the newest joint_states '
                   "arrived longer ago [s], on this node's clock; at least two periods",
                   1e-4, 10.0),
+        ParamSpec('max_state_lag', 0.01, 'realtime: a joint_states that waited in the queue '
+                  'longer than this [s] (its arrival - stamp above the floor of the last '
+                  "2 s) is skipped, not answered: the drive refuses late answers (the mock "
+                  "plant's max_command_latency), so a controller that fell behind answers "
+                  'the newest state, not the queue', 1e-4, 10.0, read_only=True),
         ParamSpec('stamp_tolerance', 0.5, 'refuse a joint_states whose stamp is further than '
                   'this from its arrival [s]', 1e-4, 3600.0, read_only=True),
         ParamSpec('frame_id', 'base_link', 'frame of tool_position', read_only=True),

@@ -48,7 +48,8 @@ class Tick:
 
     For TRACK and HOLD: the measured state (``stamp_ns`` [ns], ``q`` [m, rad], ``v``
     [m/s, rad/s]) and the reference to apply (TRACK: blended on re-entry), with
-    ``planned`` the reference as planned (for the tracking error); ``entered_hold`` marks
+    ``planned`` the reference as planned (for the tracking error; None while holding for
+    want of a reference: there is no plan then); ``entered_hold`` marks
     the first tick of a hold, ``reason`` why it holds ('no_reference' or
     'emergency_stop'). For NO_STATE the arrays are None.
     """
@@ -186,7 +187,10 @@ class ControllerTickPolicy:
                 self.hold_q = q.copy()
             zero = np.zeros(self.n)
             hold = ReferencePoint(int(t_ns), self.hold_q, zero, zero)
-            tick = Tick(TickKind.HOLD, int(t_ns), stamp_ns, q, v, hold, entered, hold,
+            # The plan goes on under an emergency stop (the tracking error says how far
+            # the robot is from it); with no reference there is no plan to compare with.
+            planned = self.buffer.at(t_ns) if self.estopped else None
+            tick = Tick(TickKind.HOLD, int(t_ns), stamp_ns, q, v, hold, entered, planned,
                         'emergency_stop' if self.estopped else 'no_reference')
         self.buffer.prune(t_ns)
         return tick

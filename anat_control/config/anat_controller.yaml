@@ -10,7 +10,7 @@
     locked_joints: ["joint6", "joint7"]
     # their values [rad or m] (read-only)
     locked_positions: [0.0, 0.0]
-    # torque law, one of ['hierarchical'] (read-only)
+    # torque law, one of ['computed_torque', 'hierarchical', 'pd_gravity'] (read-only)
     controller: "hierarchical"
     # Kp_i of eq. (19) [1/s^2], joint 1 first; each > 0
     kp: [80.0, 35.0, 25.0, 25.0, 20.0]
@@ -26,6 +26,8 @@
     reference_timeout: 0.05
     # realtime: no command once the newest joint_states arrived longer ago [s], on this node's clock; at least two periods
     state_timeout: 0.05
+    # realtime: a joint_states that waited in the queue longer than this [s] (its arrival - stamp above the floor of the last 2 s) is skipped, not answered: the drive refuses late answers (the mock plant's max_command_latency), so a controller that fell behind answers the newest state, not the queue (read-only)
+    max_state_lag: 0.01
     # refuse a joint_states whose stamp is further than this from its arrival [s] (read-only)
     stamp_tolerance: 0.5
     # frame of tool_position (read-only)

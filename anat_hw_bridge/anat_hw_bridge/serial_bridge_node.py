@@ -19,7 +19,7 @@ clamped and counted. A command older than ``command_timeout`` on this node's clo
 the safe output, reported. No STATE frame for ``state_timeout`` -> reported, and
 joint_states stops (it never republishes old data as new: a STATE that waited in a
 buffer, after a stall of this process, is told by its MCU tick, whose lag behind its
-arrival stands out above the recent floor by more than ``state_timeout``; it is counted
+arrival stands out above the recent floor by more than ``max_state_lag``; it is counted
 as ``stale_states`` and not published). The port disappearing ->
 reported; the node reopens it and handshakes again when it returns, with torque
 disabled until a fresh command arrives.
@@ -102,7 +102,7 @@ class SerialBridgeNode(LifecycleNode):
         self.mcu: p.State | None = None
         self.last_tick: int | None = None
         self.mcu_time_ns = 0  # [ns] the MCU's tick x period, unwrapped
-        self.buffered = QueueLag(int(self.config.state_timeout * 1e9))  # stale STATEs
+        self.buffered = QueueLag(int(self.config.max_state_lag * 1e9))  # stale STATEs
         self.answered_tick: int | None = None  # lockstep: the state a COMMAND answered
         self.last_poll_ns = 0
         self.round_trip = RoundTrip()
@@ -206,7 +206,7 @@ class SerialBridgeNode(LifecycleNode):
             self.last_state_ns = steady_ns()
             self.last_tick = self.answered_tick = None
             self.mcu_time_ns = 0
-            self.buffered = QueueLag(int(cfg.state_timeout * 1e9))  # a new MCU clock
+            self.buffered = QueueLag(int(cfg.max_state_lag * 1e9))  # a new MCU clock
             self.monitor = LoopMonitor(ident.period_us * 1e-6)
             with self.answers_lock:
                 self.answers = AnswerMonitor(ident.period_us * 1000)

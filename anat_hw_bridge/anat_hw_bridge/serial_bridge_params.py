@@ -32,6 +32,7 @@ class SerialBridgeConfig:
     reconnect_period: float
     lockstep_poll: float  # lockstep: ask for the STATE again after this long without a command
     max_command_latency: float = 0.02  # realtime: an answer to an older state is refused
+    max_state_lag: float = 0.01  # realtime: a STATE that waited longer is not published
 
     def __post_init__(self) -> None:
         """Check the fields and the timeouts against each other; raise ConfigError."""
@@ -42,7 +43,7 @@ class SerialBridgeConfig:
             raise ConfigError(f'mode = {self.mode!r} must be one of {list(MODES)}')
         for name in ('read_timeout', 'handshake_timeout', 'command_timeout', 'state_timeout',
                      'stamp_tolerance', 'reconnect_period', 'lockstep_poll',
-                     'max_command_latency'):
+                     'max_command_latency', 'max_state_lag'):
             require_positive(name, getattr(self, name))
         require_positive('baud_rate', self.baud_rate)
         if self.read_timeout > self.state_timeout:
@@ -59,7 +60,7 @@ def serial_bridge_config(values: Mapping[str, Any]) -> SerialBridgeConfig:
         float(values['handshake_timeout']), float(values['command_timeout']),
         float(values['state_timeout']), float(values['stamp_tolerance']),
         float(values['reconnect_period']), float(values['lockstep_poll']),
-        float(values['max_command_latency']))
+        float(values['max_command_latency']), float(values['max_state_lag']))
 
 
 SERIAL_BRIDGE_SPEC: NodeSpec[SerialBridgeConfig] = NodeSpec(
@@ -91,6 +92,11 @@ SERIAL_BRIDGE_SPEC: NodeSpec[SerialBridgeConfig] = NodeSpec(
         ParamSpec('max_command_latency', 0.02, 'realtime: refuse an effort_command answering '
                   'a joint_states this node published longer ago than this [s] (computed '
                   'from where the robot was)', 1e-4, 10.0, read_only=True),
+        ParamSpec('max_state_lag', 0.01, 'realtime: a STATE frame that waited in the port '
+                  "buffer longer than this [s] (its MCU tick's lag behind its arrival above "
+                  'the floor of the last 2 s) is counted as stale_states and not published: '
+                  'its answer would come too late for max_command_latency', 1e-4, 10.0,
+                  read_only=True),
         ParamSpec('reconnect_period', 0.5, 'retry a lost or absent port this often [s]', 0.01,
                   60.0, read_only=True),
         ParamSpec('lockstep_poll', 0.05, 'lockstep: ask the MCU for its STATE again after '

@@ -32,6 +32,8 @@
     stamp_tolerance: 0.5
     # realtime: refuse an effort_command answering a joint_states this node published longer ago than this [s] (computed from where the robot was) (read-only)
     max_command_latency: 0.02
+    # realtime: a STATE frame that waited in the port buffer longer than this [s] (its MCU tick's lag behind its arrival above the floor of the last 2 s) is counted as stale_states and not published: its answer would come too late for max_command_latency (read-only)
+    max_state_lag: 0.01
     # retry a lost or absent port this often [s] (read-only)
     reconnect_period: 0.5
     # lockstep: ask the MCU for its STATE again after this long without a command [s, wall] (read-only)
