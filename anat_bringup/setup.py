@@ -19,7 +19,8 @@ setup(
     zip_safe=False,
     maintainer='ANAT developers',
     maintainer_email='dev@anat.invalid',
-    description='The ANAT graph defined once: experiment, launch, offline loop, benchmark.',
+    description='The ANAT graph defined once: experiment, launch, offline loop, benchmark, '
+                'bags (record, play, report).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
@@ -28,6 +29,9 @@ setup(
             'anat_pingpong = anat_bringup.pingpong_cli:main',
             'anat_offline_sim = anat_bringup.simulation:main',
             'anat_benchmark = anat_bringup.benchmark:main',
+            'anat_record = anat_bringup.record_cli:main',
+            'anat_report = anat_bringup.report:main',
+            'anat_play = anat_bringup.play_cli:main',
         ],
     },
 )

@@ -241,11 +241,15 @@ def lap_file(folder: Path, lap: float) -> Path:
 
 def experiment(folder: Path, domains: Domains, mode: str, layout: str, rate: float,
                lap: float, *extra: str) -> dict[str, Any]:
-    """One ``anat_experiment`` run (``extra``: more options); its metrics.json, or {'error'}."""
+    """One ``anat_experiment`` run (``extra``: more options); its metrics.json, or {'error'}.
+
+    Without a bag (``--no-bag``): the figures are those of the loop alone, as before the
+    recorder existed; a recorder in real time takes a share of the same two cores.
+    """
     out = folder / '_'.join((mode, layout, f'{rate:g}', *(e.strip('-') for e in extra)))
     args = ['anat_bringup.experiment_cli', '--mode', mode, '--layout', layout, '--rate',
             str(rate), '--laps', '1', '--params', str(lap_file(folder, lap)), '--out', str(out),
-            *extra]
+            '--no-bag', *extra]
     env = domains.env()
     try:
         result = subprocess.run([sys.executable, '-m', *args], capture_output=True, text=True,
@@ -267,10 +271,18 @@ def loop_figures(metrics: dict[str, Any]) -> dict[str, Any]:
             'max_joint_error_rad': max(metrics['max_abs_joint_error_rad'])}
 
 
+#: The quick variant's closed loop runs at this rate [Hz], not 1 kHz: it is a smoke test
+#: of the machinery on whatever machine runs it, and one process per node at 1 kHz
+#: starves the reference pipeline of a slow 2-core machine (the controller then holds
+#: the whole run and there is no tracking to measure).
+QUICK_LOOP_RATE = 250.0
+
+
 def run_loop(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
-    """Section 3."""
-    lap = 2.0 if quick else 8.0
-    return {layout: loop_figures(experiment(folder, domains, 'realtime', layout, 1000.0, lap))
+    """Section 3 (at QUICK_LOOP_RATE in the quick variant)."""
+    lap, rate = (2.0, QUICK_LOOP_RATE) if quick else (8.0, 1000.0)
+    return {layout: {**loop_figures(experiment(folder, domains, 'realtime', layout, rate,
+                                               lap)), 'rate_hz': rate}
             for layout in LAYOUTS}
 
 
@@ -484,7 +496,9 @@ def markdown(results: dict[str, Any]) -> str:
         lines.append('')
     loop = results.get('loop')
     if loop:
-        lines += ['## 3. The closed loop at 1 kHz in real time (anat_experiment, EventsExecutor)',
+        rate = next((f.get('rate_hz', 1000.0) for f in results['loop'].values()), 1000.0)
+        lines += [f'## 3. The closed loop at {rate:g} Hz in real time (anat_experiment, '
+                  'EventsExecutor)',
                   '', 'As the plant saw it: a period is on time when the command answering '
                   "its state arrives before the next state goes out; latency is that "
                   "arrival minus the state's send, on the plant's clock.", '',

@@ -14,9 +14,9 @@ exit code 3 and the IK's reason (joint, limit, time).
 from __future__ import annotations
 
 import argparse
-import bisect
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -37,16 +37,18 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
+from anat_bringup.bag import STORAGES, BagReader
 from anat_bringup.graph import (
     ALL_NODES,
     LAYOUTS,
     MODES,
+    PLANT,
     PLANTS,
     GraphPlan,
     plan_graph,
     process_groups,
 )
-from anat_bringup.metrics import ErrorAccumulator, Metrics, format_table
+from anat_bringup.metrics import Metrics, RunRecords, format_table
 from anat_description.errors import AnatError, ConfigError
 from anat_description.model import AnatModel
 from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
@@ -58,38 +60,10 @@ from anat_ros_util.scheduling import parse_cpus
 DEEP_LATCHED_QOS = reliable_qos(20000, latched=True)
 #: As ros2_control's controller manager (thread_priority 50).
 DEFAULT_LOOP_PRIORITY = 50
+#: The bag recorder's process (``anat_record``), in OUT/logs.
+BAG_PROCESS = 'anat_record'
 #: ROS_DOMAIN_ID values that Fast DDS accepts.
 DOMAIN_IDS = range(0, 233)
-
-
-class Series:
-    """Samples of a vector signal by stamp [ns], interpolated linearly between them."""
-
-    def __init__(self) -> None:
-        """Start empty."""
-        self.times: list[int] = []
-        self.values: dict[int, np.ndarray] = {}
-
-    def add(self, t_ns: int, value: np.ndarray) -> None:
-        """Add (or replace) the sample at ``t_ns``."""
-        if t_ns not in self.values:
-            if self.times and t_ns < self.times[-1]:
-                bisect.insort(self.times, t_ns)
-            else:
-                self.times.append(t_ns)
-        self.values[t_ns] = value
-
-    def at(self, t_ns: int) -> np.ndarray | None:
-        """The signal at ``t_ns``, or None outside the samples."""
-        times = self.times
-        i = bisect.bisect_left(times, t_ns)
-        if i < len(times) and times[i] == t_ns:
-            return self.values[t_ns]
-        if i == 0 or i == len(times):
-            return None
-        t0, t1 = times[i - 1], times[i]
-        w = (t_ns - t0) / (t1 - t0)
-        return self.values[t0] + w * (self.values[t1] - self.values[t0])
 
 
 class Recorder(Node):
@@ -106,14 +80,7 @@ class Recorder(Node):
         """
         super().__init__('anat_experiment_recorder', namespace=namespace or '/')
         self.anat = anat
-        self.fk_data = anat.model.createData()
-        self.errors: dict[int, np.ndarray] = {}  # stamp ns -> q_d - q (measured)
-        self.tool: dict[int, np.ndarray] = {}  # stamp ns -> measured tool position
-        self.true_q: dict[int, np.ndarray] = {}  # stamp ns -> the plant's true q
-        self.desired_x = Series()
-        self.desired_q = Series()
-        self.t_begin: int | None = None
-        self.t_end: int | None = None
+        self.records = RunRecords(anat)
         self.newest_error = -1  # [ns] newest stamp seen, so finished() is O(1)
         self.newest_tool = -1
         self.newest_true = -1
@@ -180,9 +147,9 @@ class Recorder(Node):
 
     def _on_error(self, msg: JointState) -> None:
         t = Time.from_msg(msg.header.stamp).nanoseconds
-        self.errors[t] = np.asarray(msg.position, dtype=float)
+        self.records.errors[t] = np.asarray(msg.position, dtype=float)
         self.newest_error = max(self.newest_error, t)
-        if self.t_begin is not None and self.t_end is not None and self.t_begin <= t <= self.t_end:
+        if self.records.motion(t):
             wall = time.monotonic()
             if self.first_motion is None:
                 self.first_motion = (t, wall)
@@ -191,32 +158,33 @@ class Recorder(Node):
     def _on_tool(self, msg: PointStamped) -> None:
         p = msg.point
         t = Time.from_msg(msg.header.stamp).nanoseconds
-        self.tool[t] = np.array([p.x, p.y, p.z])
+        self.records.tool[t] = np.array([p.x, p.y, p.z])
         self.newest_tool = max(self.newest_tool, t)
 
     def _on_true_state(self, msg: JointState) -> None:
         t = Time.from_msg(msg.header.stamp).nanoseconds
-        self.true_q[t] = self.anat.reorder(list(msg.name), np.asarray(msg.position, dtype=float))
+        self.records.true_q[t] = self.anat.reorder(list(msg.name),
+                                                   np.asarray(msg.position, dtype=float))
         self.newest_true = max(self.newest_true, t)
 
     def _on_workspace_reference(self, msg: MultiDOFJointTrajectory) -> None:
         base = Time.from_msg(msg.header.stamp).nanoseconds
         for point in msg.points:
             p = point.transforms[0].translation
-            self.desired_x.add(base + Duration.from_msg(point.time_from_start).nanoseconds,
+            self.records.desired_x.add(base + Duration.from_msg(point.time_from_start).nanoseconds,
                                np.array([p.x, p.y, p.z]))
 
     def _on_joint_reference(self, msg: JointTrajectory) -> None:
         base = Time.from_msg(msg.header.stamp).nanoseconds
         names = list(msg.joint_names)
         for point in msg.points:
-            self.desired_q.add(base + Duration.from_msg(point.time_from_start).nanoseconds,
+            self.records.desired_q.add(base + Duration.from_msg(point.time_from_start).nanoseconds,
                                self.anat.reorder(names, np.asarray(point.positions, float)))
 
     def _on_path(self, msg: PathMsg) -> None:
         if msg.poses:
-            self.t_begin = Time.from_msg(msg.header.stamp).nanoseconds
-            self.t_end = Time.from_msg(msg.poses[-1].header.stamp).nanoseconds
+            self.records.t_begin = Time.from_msg(msg.header.stamp).nanoseconds
+            self.records.t_end = Time.from_msg(msg.poses[-1].header.stamp).nanoseconds
 
     def finished(self) -> bool:
         """True once every recorded stream has reached the end of the run.
@@ -224,9 +192,9 @@ class Recorder(Node):
         The streams come from different writers, so their last samples arrive in any
         order; each one is waited for.
         """
-        return (self.t_end is not None and self.newest_error >= self.t_end
-                and self.newest_tool >= self.t_end
-                and (self.true_sub is None or self.newest_true >= self.t_end))
+        end = self.records.t_end
+        return (end is not None and self.newest_error >= end and self.newest_tool >= end
+                and (self.true_sub is None or self.newest_true >= end))
 
     def real_time_factor(self) -> float | None:
         """Simulated seconds per wall-clock second over the motion, as records arrived."""
@@ -238,40 +206,9 @@ class Recorder(Node):
 
     def metrics(self, plan: GraphPlan) -> tuple[Metrics, dict[str, Any]]:
         """Summarise the samples within [begin, end] of the planned motion."""
-        if self.t_begin is None or self.t_end is None:
-            raise AnatError('no workspace_path was received: the run has no timeline')
-        begin, end = self.t_begin, self.t_end
-        accumulator = ErrorAccumulator(plan.joints)
-        ticks = sorted(t for t in self.errors if begin <= t <= end)
-        for t in ticks:
-            accumulator.add_joint(self.errors[t])
-        samples = sorted(t for t in self.tool if begin <= t <= end)
-        unmatched = 0
-        for t in samples:
-            x_d = self.desired_x.at(t)
-            if x_d is None:
-                unmatched += 1
-                continue
-            accumulator.add_workspace(float(np.linalg.norm(x_d - self.tool[t])))
-        true_samples = 0
-        for t in sorted(t for t in self.true_q if begin <= t <= end):
-            q_d, x_d = self.desired_q.at(t), self.desired_x.at(t)
-            if q_d is None or x_d is None:
-                continue
-            true_samples += 1
-            q = self.true_q[t]
-            accumulator.add_true_joint(q_d - q)
-            accumulator.add_true_workspace(float(np.linalg.norm(
-                x_d - self.anat.tool_position(self.fk_data, q))))
-        duration = (end - begin) * 1e-9
-        expected = int(round(duration * plan.rate)) + 1
-        metrics = accumulator.metrics(laps=plan.laps, mode=plan.mode, controller=plan.controller,
-                                      control_rate_hz=plan.rate, duration_s=duration)
-        extra = {'ticks': len(ticks), 'expected_ticks': expected,
-                 'real_time_factor': self.real_time_factor(),
-                 'tool_samples': len(samples) - unmatched, 'true_samples': true_samples,
-                 'reference_points': len(self.desired_q.times)}
-        return metrics, extra
+        metrics, extra = self.records.metrics(plan.joints, laps=plan.laps, mode=plan.mode,
+                                              controller=plan.controller, rate=plan.rate)
+        return metrics, {**extra, 'real_time_factor': self.real_time_factor()}
 
 
 class Processes:
@@ -322,18 +259,28 @@ class Processes:
         text = path.read_text(encoding='utf-8', errors='replace') if path.exists() else ''
         return '\n'.join(text.splitlines()[-lines:])
 
-    def stop(self) -> None:
-        """SIGINT every node, then SIGTERM and SIGKILL what is still alive."""
-        for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            alive = [p for p in self.running.values() if p.poll() is None]
-            for proc in alive:
-                proc.send_signal(sig)
-            deadline = time.monotonic() + wait
-            for proc in alive:
-                try:
-                    proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
+    def stop(self, last: str | None = None) -> int | None:
+        """SIGINT every process, then SIGTERM and SIGKILL what is still alive.
+
+        ``last``: a process stopped only once the others have (a recorder that writes
+        what they sent); its exit code is returned (None if it did not run).
+        """
+        groups = [[p for name, p in self.running.items() if name != last]]
+        if last in self.running:
+            groups.append([self.running[last]])
+        for group in groups:
+            for sig, wait in ((signal.SIGINT, 10.0), (signal.SIGTERM, 3.0),
+                              (signal.SIGKILL, 3.0)):
+                alive = [p for p in group if p.poll() is None]
+                for proc in alive:
+                    proc.send_signal(sig)
+                deadline = time.monotonic() + wait
+                for proc in alive:
+                    try:
+                        proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+                    except subprocess.TimeoutExpired:
+                        pass
+        return self.running[last].returncode if last in self.running else None
 
 
 def split_cpus(choice: str, available: set[int] | None = None
@@ -391,14 +338,21 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f'--wait-for-listeners {args.wait_for_listeners} must be >= 0')
     out = Path(args.out).resolve()
     link = out / 'mcu'  # the emulator's pty
+    bagging = not args.no_bag
+    replay = _replay_source(args)
     plan = plan_graph(args.mode, rate=args.rate, laps=args.laps, namespace=args.namespace,
-                      params_file=args.params, recorders=1 + args.wait_for_listeners,
+                      params_file=args.params,
+                      recorders=1 + int(bagging) + args.wait_for_listeners,
                       plant=args.plant, port=str(link) if args.plant == 'emulator' else None)
     domain, picked = choose_domain_id(args.domain_id, dict(os.environ))
     if picked:
         print(f'anat_experiment: no ROS_DOMAIN_ID set; the run uses the isolated domain '
               f'{domain} (export ROS_DOMAIN_ID={domain} to echo it)', file=sys.stderr)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f'--out {out}: cannot create the folder '
+                          f'({exc.strerror or exc})') from None
     generated = out / 'generated_params.yaml'
     generated.write_text(yaml.safe_dump(plan.parameter_file(), sort_keys=False),
                          encoding='utf-8')
@@ -426,6 +380,8 @@ def run(args: argparse.Namespace) -> int:
         # Lockstep has no deadline: no real-time priority, no core of its own.
         priority = plan.loop_priority(args.loop_priority)
         groups = process_groups(args.layout, plan.plant)
+        if replay is not None:  # the bag's reference replaces the reference pipeline
+            groups = tuple(group for group in groups if group.runs_loop)
         if plan.plant == 'emulator':
             failure = _start_emulator(processes, plan, link, args.actuators)
         # 'auto' pins a loop that is one process; the plant and the controller in two
@@ -434,14 +390,19 @@ def run(args: argparse.Namespace) -> int:
         choice = args.loop_cpus if (one_loop or args.loop_cpus != 'auto') else 'none'
         loop_cpus, other_cpus = ((), ()) if lockstep else split_cpus(choice)
         if other_cpus:
-            os.sched_setaffinity(0, set(other_cpus))  # this command's recorder too
+            os.sched_setaffinity(0, set(other_cpus))  # this command's recorders too
+        if bagging:
+            failure = _start_bag(processes, plan, out / 'bag', args.bag_storage,
+                                 args.layout, lockstep)
         for group in groups if failure is None else ():
             module, group_options = group.command()
             processes.start(group.name, module, ros_args, [*group_options, *group.options(
                 args.executor, priority, cpu_list(loop_cpus), cpu_list(other_cpus))])
+        if replay is not None and failure is None:
+            _start_player(processes, plan, replay)
         if failure is None:
             failure = _wait_for_loop(recorder, processes, plan, args.startup_timeout,
-                                     args.wait_for_listeners)
+                                     args.wait_for_listeners, bagging)
         if failure is None:
             cpu_before, wall_before = processes.cpu_seconds(), time.monotonic()
             failure = _record(recorder, processes, args.timeout, plan)
@@ -459,7 +420,8 @@ def run(args: argparse.Namespace) -> int:
             return 1
         metrics, extra = recorder.metrics(plan)
     finally:
-        processes.stop()
+        # The graph first, then the bag: it writes what has arrived, then closes.
+        bag_code = processes.stop(last=BAG_PROCESS)
         recorder.destroy_node()
         rclpy.try_shutdown()
     document = {**metrics.to_dict(), **extra, 'plant': plan.plant,
@@ -480,7 +442,48 @@ def run(args: argparse.Namespace) -> int:
               'control ticks missing: the loop ran below its rate or records were lost',
               file=sys.stderr)
     print(f'metrics written to {out / "metrics.json"}')
+    if bagging:
+        if bag_code != 0:
+            print(f'anat_experiment: the bag recorder failed (exit code {bag_code}); the end '
+                  f'of its log:\n{processes.tail(BAG_PROCESS)}', file=sys.stderr)
+            return 1
+        from anat_bringup.report import write_report
+        try:
+            write_report(out / 'bag', out)
+        except AnatError as exc:
+            print(f'anat_experiment: no report from the bag: {exc}', file=sys.stderr)
+            return 1
+        print(f'bag written to {out / "bag"}; figures and report.md in {out}')
     return 0
+
+
+def _start_bag(processes: Processes, plan: GraphPlan, bag: Path, storage: str,
+               layout: str, lockstep: bool) -> str | None:
+    """Start ``anat_record`` into ``bag`` (replacing an earlier run's); a failure or None.
+
+    Its receive times are the simulation's in lockstep (``--use-sim-time``, the run's
+    /clock); the bag's custom_data carries the run's parameters for ``anat_report``.
+    """
+    if bag.exists():
+        if not (bag / 'metadata.yaml').exists() and any(bag.iterdir()):
+            return (f'{bag} exists and is not a bag: move it away, or choose another '
+                    '--out')
+        shutil.rmtree(bag)
+    model = plan.values[PLANT]
+    meta = {'anat_experiment': '1', 'laps': plan.laps, 'mode': plan.mode,
+            'control_rate_hz': f'{plan.rate:g}', 'controller': plan.controller,
+            'layout': layout, 'plant': plan.plant, 'namespace': plan.namespace,
+            'urdf_path': model['urdf_path'], 'locked_joints': ','.join(model['locked_joints']),
+            'locked_positions': ','.join(repr(float(p)) for p in model['locked_positions'])}
+    options = [str(bag), '--storage', storage, '--namespace', plan.namespace or '/',
+               '--meta', *(f'{k}={v}' for k, v in meta.items())]
+    if lockstep:
+        options.append('--use-sim-time')
+    ros_args: list[str] = []
+    for source, target in plan.remappings():
+        ros_args += ['-r', f'{source}:={target}']
+    processes.start(BAG_PROCESS, 'anat_bringup.record_cli', ros_args, options)
+    return None
 
 
 def _start_emulator(processes: Processes, plan: GraphPlan, link: Path,
@@ -522,8 +525,54 @@ def _listeners(recorder: Recorder, topic: str) -> int:
                if info.node_name not in own)
 
 
+#: What ``--replay`` plays from a bag: the reference pipeline's output.
+REPLAYED = ('workspace_path', 'workspace_plan', 'workspace_reference', 'joint_reference')
+
+
+def _replay_source(args: argparse.Namespace) -> Path | None:
+    """The bag of ``--replay``, checked, with the recorded laps and rate as defaults."""
+    if args.replay is None:
+        return None
+    if args.mode != 'lockstep':
+        raise ConfigError('--replay runs in lockstep: a recorded reference carries the '
+                          "recorded run's times, which a real-time run has passed")
+    if args.layout == 'one_process':
+        raise ConfigError('--replay needs the reference pipeline in a process of its own '
+                          'to leave out: --layout composed or processes')
+    bag = Path(args.replay)
+    with BagReader(bag) as reader:
+        info = reader.custom_data
+    if args.laps is None and info.get('laps'):
+        args.laps = int(info['laps'])
+    if args.rate is None and info.get('control_rate_hz'):
+        args.rate = float(info['control_rate_hz'])
+    return bag
+
+
+def _start_player(processes: Processes, plan: GraphPlan, bag: Path) -> None:
+    """``anat_play`` of the bag's reference topics on the run's /clock, as the IK would."""
+    with BagReader(bag) as reader:
+        available = set(reader.topics)
+    ns = plan.namespace + '/'
+    topics = [ns + name for name in REPLAYED if ns + name in available]
+    if ns + 'joint_reference' not in topics:
+        raise ConfigError(f'--replay {bag}: the bag has no {ns}joint_reference to replay')
+    ros_args: list[str] = []
+    for source, target in plan.remappings():
+        ros_args += ['-r', f'{source}:={target}']
+    processes.start('anat_play', 'anat_bringup.play_cli', ros_args,
+                    [str(bag), '--topics', *topics, '--lockstep', '--stay'])
+
+
+def _bag_listens(recorder: Recorder, topics: Sequence[str]) -> bool:
+    """Whether ``anat_record`` has subscribed to every one of ``topics``."""
+    return all(any(info.node_name == 'anat_record'
+                   for info in recorder.get_subscriptions_info_by_topic(topic))
+               for topic in topics)
+
+
 def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
-                   timeout: float, listeners: int = 0) -> str | None:
+                   timeout: float, listeners: int = 0, bagging: bool = False) -> str | None:
     """Wait until plant, controller and IK are up and the recorder hears the controller.
 
     Only then does the trajectory start: the recorder must not miss the first ticks, and
@@ -534,6 +583,11 @@ def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
     """
     ns = plan.namespace + '/'
     topics = [ns + 'joint_states', ns + 'effort_command', ns + 'joint_reference']
+    # The bag hears the loop, the references and the records before the motion starts.
+    bagged = ([*topics, ns + 'workspace_path', ns + 'tool_position',
+               ns + 'anat_controller/tracking_error']
+              + ([ns + 'anat_mock_plant/true_joint_states'] if recorder.true_sub else [])
+              if bagging else [])
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if (all(recorder.count_publishers(t) > 0 for t in topics)
@@ -541,8 +595,9 @@ def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
                 and recorder.error_sub.get_publisher_count() > 0
                 and recorder.tool_sub.get_publisher_count() > 0
                 and (recorder.true_sub is None or recorder.true_sub.get_publisher_count() > 0)
-                and all(_listeners(recorder, ns + t) >= listeners
-                        for t in ('joint_states', 'effort_command'))):
+                and all(_listeners(recorder, ns + t) >= listeners + int(bagging)
+                        for t in ('joint_states', 'effort_command'))
+                and _bag_listens(recorder, bagged)):
             recorder.arm()
             return None
         failure = _death(processes)
@@ -621,6 +676,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help='start the motion only once this many more subscribers of '
                         'workspace_reference, joint_states and effort_command (an RViz, a '
                         'bag recorder) are matched')
+    parser.add_argument('--replay', default=None, metavar='BAG',
+                        help="lockstep: the loop (plant, controller) driven by a recorded run's "
+                        'reference (its joint_reference and workspace topics, played by '
+                        'anat_play on the /clock) instead of the trajectory and the IK; laps '
+                        'and rate default to the recorded ones')
+    parser.add_argument('--no-bag', action='store_true',
+                        help='do not record the run (default: a rosbag2 bag in OUT/bag, '
+                        'and the figures and report.md drawn from it in OUT)')
+    parser.add_argument('--bag-storage', default='mcap', choices=list(STORAGES),
+                        help='storage of the bag (default mcap)')
     parser.add_argument('--timeout', type=float, default=None,
                         help='wall-clock limit of the run [s]')
     parser.add_argument('--startup-timeout', type=float, default=60.0,

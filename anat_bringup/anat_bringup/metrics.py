@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
+
+from anat_description.errors import AnatError
+from anat_description.model import AnatModel
 
 #: The paper's hardware result: joint tracking errors under this bound (Section IV).
 PAPER_MAX_JOINT_ERROR = 0.075  # [rad]
@@ -134,3 +139,105 @@ def format_table(metrics: Metrics, true_state: bool = True) -> str:
         lines.append(f'true state: max |e| {joints}; workspace max '
                      f'{metrics.max_workspace_error_true_m * 1e3:.4f} mm')
     return '\n'.join(lines)
+
+
+class Series:
+    """Samples of a vector signal by stamp [ns], interpolated linearly between them."""
+
+    def __init__(self) -> None:
+        """Start empty."""
+        self.times: list[int] = []
+        self.values: dict[int, np.ndarray] = {}
+
+    def add(self, t_ns: int, value: np.ndarray) -> None:
+        """Add (or replace) the sample at ``t_ns``."""
+        if t_ns not in self.values:
+            if self.times and t_ns < self.times[-1]:
+                bisect.insort(self.times, t_ns)
+            else:
+                self.times.append(t_ns)
+        self.values[t_ns] = value
+
+    def at(self, t_ns: int) -> np.ndarray | None:
+        """The signal at ``t_ns``, or None outside the samples."""
+        times = self.times
+        i = bisect.bisect_left(times, t_ns)
+        if i < len(times) and times[i] == t_ns:
+            return self.values[t_ns]
+        if i == 0 or i == len(times):
+            return None
+        t0, t1 = times[i - 1], times[i]
+        w = (t_ns - t0) / (t1 - t0)
+        return self.values[t0] + w * (self.values[t1] - self.values[t0])
+
+
+class RunRecords:
+    """What a run's topics said, by stamp [ns]; the metrics of its motion.
+
+    Filled from the live topics by ``anat_experiment`` and from a bag by ``anat_report``,
+    so both compute the same numbers: the controller's tracking error (q_d - q against
+    the plan, measured), the measured tool position, the plant's true q (simulation),
+    the desired workspace and joint references, and the motion's span (workspace_path).
+    """
+
+    def __init__(self, anat: AnatModel) -> None:
+        """Empty records of the robot ``anat``."""
+        self.anat = anat
+        self.fk_data = anat.model.createData()
+        self.errors: dict[int, np.ndarray] = {}  # stamp ns -> q_d - q (measured)
+        self.tool: dict[int, np.ndarray] = {}  # stamp ns -> measured tool position [m]
+        self.true_q: dict[int, np.ndarray] = {}  # stamp ns -> the plant's true q
+        self.desired_x = Series()
+        self.desired_q = Series()
+        self.t_begin: int | None = None
+        self.t_end: int | None = None
+
+    def motion(self, t_ns: int) -> bool:
+        """Whether ``t_ns`` lies within the planned motion."""
+        return (self.t_begin is not None and self.t_end is not None
+                and self.t_begin <= t_ns <= self.t_end)
+
+    def metrics(self, joints: list[str] | tuple[str, ...], *, laps: int, mode: str,
+                controller: str, rate: float) -> tuple[Metrics, dict[str, Any]]:
+        """Summarise the samples within [begin, end] of the planned motion.
+
+        AnatError when there is no timeline (no workspace_path) or when not one tracking
+        error of the motion was recorded: a run whose controller never tracked has no
+        tracking figures, not perfect ones.
+        """
+        if self.t_begin is None or self.t_end is None:
+            raise AnatError('no workspace_path was received: the run has no timeline')
+        begin, end = self.t_begin, self.t_end
+        accumulator = ErrorAccumulator(joints)
+        ticks = sorted(t for t in self.errors if begin <= t <= end)
+        if not ticks:
+            raise AnatError('no tracking error of the motion was recorded (the controller '
+                            'never tracked the reference): the run has no figures')
+        for t in ticks:
+            accumulator.add_joint(self.errors[t])
+        samples = sorted(t for t in self.tool if begin <= t <= end)
+        unmatched = 0
+        for t in samples:
+            x_d = self.desired_x.at(t)
+            if x_d is None:
+                unmatched += 1
+                continue
+            accumulator.add_workspace(float(np.linalg.norm(x_d - self.tool[t])))
+        true_samples = 0
+        for t in sorted(t for t in self.true_q if begin <= t <= end):
+            q_d, x_d = self.desired_q.at(t), self.desired_x.at(t)
+            if q_d is None or x_d is None:
+                continue
+            true_samples += 1
+            q = self.true_q[t]
+            accumulator.add_true_joint(q_d - q)
+            accumulator.add_true_workspace(float(np.linalg.norm(
+                x_d - self.anat.tool_position(self.fk_data, q))))
+        duration = (end - begin) * 1e-9
+        expected = int(round(duration * rate)) + 1
+        metrics = accumulator.metrics(laps=laps, mode=mode, controller=controller,
+                                      control_rate_hz=rate, duration_s=duration)
+        extra = {'ticks': len(ticks), 'expected_ticks': expected,
+                 'tool_samples': len(samples) - unmatched, 'true_samples': true_samples,
+                 'reference_points': len(self.desired_q.times)}
+        return metrics, extra

@@ -18,6 +18,7 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
+from anat_control.baseline_laws import ComputedTorqueLaw, PdGravityLaw
 from anat_control.hierarchical import HierarchicalConfig, HierarchicalLaw
 from anat_description.errors import ConfigError, InvalidInput
 from anat_description.validation import finite_array
@@ -40,8 +41,12 @@ class TorqueLaw(Protocol):
         ...
 
 
+#: The laws by name (the controller's ``controller`` parameter): the paper's, and the two
+#: it is compared with (:mod:`anat_control.baseline_laws`).
 LAWS: dict[str, Callable[[pin.Model, HierarchicalConfig], TorqueLaw]] = {
     'hierarchical': HierarchicalLaw,
+    'computed_torque': ComputedTorqueLaw,
+    'pd_gravity': PdGravityLaw,
 }
 
 
