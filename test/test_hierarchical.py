@@ -177,5 +177,6 @@ def test_output_refuses_non_finite_input(anat, bad):
 
 def test_unknown_law_lists_the_choices(anat):
     """Asking for a law that does not exist names the known ones."""
-    with pytest.raises(ConfigError, match=r"controller = 'pid' .* \['hierarchical'\]"):
+    with pytest.raises(ConfigError, match=r"controller = 'pid' .* \['computed_torque', "
+                       r"'hierarchical', 'pd_gravity'\]"):
         make_law('pid', anat.model, HierarchicalConfig())

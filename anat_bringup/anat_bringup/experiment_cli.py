@@ -462,7 +462,8 @@ def _start_bag(processes: Processes, plan: GraphPlan, bag: Path, storage: str,
     """Start ``anat_record`` into ``bag`` (replacing an earlier run's); a failure or None.
 
     Its receive times are the simulation's in lockstep (``--use-sim-time``, the run's
-    /clock); the bag's custom_data carries the run's parameters for ``anat_report``.
+    /clock); in real time it leaves out the plant's true state and runs nice 10. The
+    bag's custom_data carries the run's parameters for ``anat_report``.
     """
     if bag.exists():
         if not (bag / 'metadata.yaml').exists() and any(bag.iterdir()):
@@ -479,6 +480,12 @@ def _start_bag(processes: Processes, plan: GraphPlan, bag: Path, storage: str,
                '--meta', *(f'{k}={v}' for k, v in meta.items())]
     if lockstep:
         options.append('--use-sim-time')
+    else:
+        # In real time the plant publishes its true state only to subscribers, and a
+        # recorder competes with the reference pipeline for the other core: it records
+        # no ground truth and yields the CPU (its queues hold what it gets to later).
+        options += ['--exclude', f'{plan.namespace}/anat_mock_plant/true_joint_states',
+                    '--nice', '10']
     ros_args: list[str] = []
     for source, target in plan.remappings():
         ros_args += ['-r', f'{source}:={target}']

@@ -91,11 +91,20 @@ class BagPlayer(Node):
     """Publishes a bag's messages on time (real time) or on the graph's /clock (lockstep)."""
 
     def __init__(self, reader: BagReader, topics: Sequence[str] = (), rate: float = 1.0,
-                 lockstep: bool = False, lead: float = 0.2) -> None:
-        """Load the chosen ``topics`` (default all) of ``reader``; publishers for each."""
+                 lockstep: bool = False, lead: float = 0.2, delay: float = 0.0,
+                 wait_for: int = 0) -> None:
+        """Load the chosen ``topics`` (default all) of ``reader``; publishers for each.
+
+        Real time: the first message goes out ``delay`` [s] after start-up (as ``ros2 bag
+        play --delay``), counted from when every topic has ``wait_for`` subscribers.
+        """
         super().__init__('anat_play')
         if rate <= 0.0:
             raise BagError(f'--rate {rate:g} must be > 0')
+        if delay < 0.0:
+            raise BagError(f'--delay {delay:g} must be >= 0')
+        self.delay_ns = int(delay * 1e9)
+        self.wait_for = int(wait_for)
         available = reader.topics
         missing = [t for t in topics if t not in available]
         if missing:
@@ -133,7 +142,12 @@ class BagPlayer(Node):
     def _on_timer(self) -> None:
         now = self.steady.now().nanoseconds
         if self.started_ns is None:
-            self.started_ns = now
+            if any(pub.get_subscription_count() < self.wait_for
+                   for pub in self.publishers_by_topic.values()):
+                return
+            self.started_ns = now + self.delay_ns
+        if now < self.started_ns:
+            return
         self._publish(self.schedule.start_ns + int((now - self.started_ns) * self.rate))
 
     def _on_clock(self, msg: ClockMsg) -> None:
@@ -149,7 +163,8 @@ def play(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
     rclpy.init(args=['anat_play', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = BagPlayer(reader, args.topics, args.rate, args.lockstep, args.lead)
+        node = BagPlayer(reader, args.topics, args.rate, args.lockstep, args.lead,
+                         args.delay, args.wait_for_subscribers)
         spinner = make_executor(args.executor)
         spinner.add_node(node)
         while not stop.is_set() and rclpy.ok():
@@ -178,6 +193,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--lead', type=float, default=0.2,
                         help='lockstep: send what was recorded up to this far past the clock '
                         '[s] (default 0.2)')
+    parser.add_argument('--delay', type=float, default=0.0,
+                        help='real time: wait this long before the first message [s] '
+                        '(default 0)')
+    parser.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
+                        help='real time: start once every played topic has N subscribers')
     parser.add_argument('--linger', type=float, default=1.0,
                         help='seconds to stay after the last message (default 1)')
     parser.add_argument('--stay', action='store_true',

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -45,12 +46,15 @@ DRAIN_QUIET = 0.3
 DRAIN_MAX = 5.0
 
 
-def in_selection(topic: str, namespace: str, topics: Sequence[str]) -> bool:
+def in_selection(topic: str, namespace: str, topics: Sequence[str],
+                 exclude: Sequence[str] = ()) -> bool:
     """Whether ``topic`` is recorded: one of ``topics`` if given, else the namespace's.
 
     The default is every topic under ``namespace`` ('' or '/': every topic) and the
-    global ones (/diagnostics, /clock).
+    global ones (/diagnostics, /clock); ``exclude`` names topics left out either way.
     """
+    if topic in exclude:
+        return False
     if topics:
         return topic in topics
     ns = '/' + namespace.strip('/')
@@ -89,13 +93,14 @@ class BagRecorder(Node):
     """Subscribes to the selected topics as they appear and writes them to ``bag``."""
 
     def __init__(self, bag: BagWriter, namespace: str = '', topics: Sequence[str] = (),
-                 use_sim_time: bool = False) -> None:
+                 use_sim_time: bool = False, exclude: Sequence[str] = ()) -> None:
         """Record ``topics`` (default: the namespace's and the global ones) into ``bag``."""
         super().__init__('anat_record', parameter_overrides=[
             Parameter('use_sim_time', Parameter.Type.BOOL, use_sim_time)])
         self.bag = bag
         self.namespace = namespace
         self.topics = tuple(topics)
+        self.exclude = tuple(exclude)
         self.subscribed: dict[str, object] = {}
         self.failure: str | None = None
         self.last_arrival = time.monotonic()
@@ -106,7 +111,8 @@ class BagRecorder(Node):
     def discover(self) -> None:
         """Subscribe to every selected topic that has a publisher and no subscription."""
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.subscribed or not in_selection(topic, self.namespace, self.topics):
+            if topic in self.subscribed or not in_selection(topic, self.namespace, self.topics,
+                                                            self.exclude):
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
@@ -168,6 +174,8 @@ def record(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    if args.nice:
+        os.nice(args.nice)  # below the graph's processes: it catches up from its queues
     try:
         bag = BagWriter(Path(args.bag or default_bag_name()), args.storage,
                         parse_meta(args.meta))
@@ -177,7 +185,7 @@ def record(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
     rclpy.init(args=['anat_record', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = BagRecorder(bag, args.namespace, args.topics, args.use_sim_time)
+        node = BagRecorder(bag, args.namespace, args.topics, args.use_sim_time, args.exclude)
         spinner = make_executor(args.executor)
         spinner.add_node(node)
         while not stop.is_set() and node.failure is None and rclpy.ok():
@@ -216,6 +224,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--topics', nargs='*', default=[],
                         help="topics to record (default: every topic of --namespace, "
                         "'/diagnostics' and '/clock')")
+    parser.add_argument('--exclude', nargs='*', default=[], metavar='TOPIC',
+                        help='topics not to record')
+    parser.add_argument('--nice', type=int, default=0,
+                        help='run this much nicer than the caller (a recorder beside a '
+                        'real-time graph on few cores)')
     parser.add_argument('--namespace', default='', help="the robot's namespace")
     parser.add_argument('--use-sim-time', action='store_true',
                         help='stamp arrivals with /clock (lockstep runs)')

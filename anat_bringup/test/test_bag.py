@@ -427,3 +427,58 @@ def test_replay_is_lockstep_only(tmp_path, recorded_run):
                   '--mode', 'realtime', '--replay', str(recorded_run['out'] / 'bag'),
                   '--domain-id', str(new_domain_id())], new_domain_id(), 60)
     assert result.returncode == 2 and '--replay runs in lockstep' in result.stderr
+
+
+LISTENER = r"""
+import json, sys, time
+import rclpy
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = rclpy.create_node('bag_test_listener')
+got = []
+node.create_subscription(JointState, '/robot/joint_states',
+                         lambda m: got.append((time.monotonic(), m.position[0])), 100)
+print('ready', flush=True)
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.01)
+print(json.dumps(got), flush=True)
+"""
+
+
+def test_anat_play_keeps_the_recorded_timing_in_real_time(tmp_path):
+    """Messages recorded 100 ms apart come out 100 ms apart (and 50 ms at --rate 2)."""
+    bag = tmp_path / 'bag'
+    writer = BagWriter(bag)
+    writer.add_topic('/robot/joint_states', 'sensor_msgs/msg/JointState',
+                     [QosSpec(True, False, 10)])
+    types = typestore()
+    JointState = types.types['sensor_msgs/msg/JointState']
+    Header = types.types['std_msgs/msg/Header']
+    Time = types.types['builtin_interfaces/msg/Time']
+    for k in range(10):
+        msg = JointState(header=Header(stamp=Time(sec=0, nanosec=0), frame_id=''),
+                         name=['joint1'], position=np.array([float(k)]),
+                         velocity=np.zeros(0), effort=np.zeros(0))
+        writer.write('/robot/joint_states', 5_000_000_000 + 100_000_000 * k,
+                     bytes(types.serialize_cdr(msg, 'sensor_msgs/msg/JointState')))
+    writer.close()
+    for rate, spacing in ((1.0, 0.1), (2.0, 0.05)):
+        domain = new_domain_id()
+        listener = subprocess.Popen([sys.executable, '-c', LISTENER, '15'],
+                                    env=ros_env(domain), stdout=subprocess.PIPE, text=True,
+                                    start_new_session=True)
+        try:
+            assert listener.stdout.readline().strip() == 'ready'
+            played = run(['-m', 'anat_bringup.play_cli', str(bag), '--rate', str(rate),
+                          '--wait-for-subscribers', '1', '--delay', '0.5',
+                          '--linger', '0.5'], domain, 60)
+            assert played.returncode == 0, played.stderr
+            got = json.loads(listener.stdout.readline())
+        finally:
+            stop(listener)
+        assert [p for _, p in got] == [float(k) for k in range(10)]
+        gaps = np.diff([t for t, _ in got])
+        assert np.median(gaps) == pytest.approx(spacing, abs=0.01), gaps
+        assert got[-1][0] - got[0][0] == pytest.approx(9 * spacing, abs=0.05)

@@ -35,7 +35,12 @@ from ros_helpers import (
     wait_for,
 )
 
-RATE = 500.0  # [Hz] light enough for a loaded CI machine, one process per node
+#: [Hz] light enough for a loaded CI machine, one process per node. (At 500 Hz, on a
+#: machine 2-3 x slower than usual, the loop stalled for 10 ms at a time and answered
+#: in bunches; entering the e-stop then, the stop's commands slewed at the bound while
+#: the robot ran on, and the hold's feedback stepped 13 N a period once it took over.
+#: These tests check the reactions to faults, not the loop's timing: make bench does.)
+RATE = 250.0
 COMMAND_TIMEOUT = 0.1  # [s] the plant's default
 SETTLED = 0.25  # [s] after a kill: the timeout, the transport and a margin
 #: The largest change from one command to the next (the controller's max_torque_step)
