@@ -208,15 +208,21 @@ def test_realtime_holds_1khz_composed_and_tracks(tmp_path):
 
 
 def test_realtime_processes_layout_at_250hz(tmp_path):
-    """One process per node, the SingleThreadedExecutor, 250 Hz: it runs and tracks."""
+    """One process per node, the SingleThreadedExecutor, 250 Hz: it runs and tracks.
+
+    On the normal scheduler (--loop-priority 0; the SCHED_FIFO path is the composed
+    test's): on a slow 2-core machine the plant and the controller, two FIFO processes
+    at 0.6-0.7 of a core each, starved the IK, and the controller held the whole run
+    (which the metrics now refuse, where they reported zero errors before).
+    """
     domain = new_domain_id()
     params = short_lap(tmp_path, 'rt', 3.0, start_delay=2.0)
     result, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--rate',
                                  '250', '--params', str(params), '--layout', 'processes',
-                                 '--executor', 'single')
+                                 '--executor', 'single', '--loop-priority', '0')
     assert result.returncode == 0, result.stdout + result.stderr
     assert metrics['control_rate_hz'] == 250.0 and metrics['layout'] == 'processes'
-    assert len(metrics['cpu_fraction']) == 4
+    assert metrics['loop_priority'] == 0 and len(metrics['cpu_fraction']) == 4
     print('real-time loop (figures, not bounds):', metrics['loop'])
     assert_loop_closed(metrics['loop'])
     assert metrics['ticks'] >= 0.5 * metrics['expected_ticks'], metrics
