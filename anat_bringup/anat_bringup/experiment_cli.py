@@ -25,15 +25,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path as PathMsg
-from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
@@ -146,8 +143,7 @@ class Recorder(Node):
             self.armed = True
 
     def _on_error(self, msg: JointState) -> None:
-        t = Time.from_msg(msg.header.stamp).nanoseconds
-        self.records.errors[t] = np.asarray(msg.position, dtype=float)
+        t = self.records.add_error(msg)
         self.newest_error = max(self.newest_error, t)
         if self.records.motion(t):
             wall = time.monotonic()
@@ -156,35 +152,19 @@ class Recorder(Node):
             self.last_motion = (t, wall)
 
     def _on_tool(self, msg: PointStamped) -> None:
-        p = msg.point
-        t = Time.from_msg(msg.header.stamp).nanoseconds
-        self.records.tool[t] = np.array([p.x, p.y, p.z])
-        self.newest_tool = max(self.newest_tool, t)
+        self.newest_tool = max(self.newest_tool, self.records.add_tool(msg))
 
     def _on_true_state(self, msg: JointState) -> None:
-        t = Time.from_msg(msg.header.stamp).nanoseconds
-        self.records.true_q[t] = self.anat.reorder(list(msg.name),
-                                                   np.asarray(msg.position, dtype=float))
-        self.newest_true = max(self.newest_true, t)
+        self.newest_true = max(self.newest_true, self.records.add_true(msg))
 
     def _on_workspace_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        base = Time.from_msg(msg.header.stamp).nanoseconds
-        for point in msg.points:
-            p = point.transforms[0].translation
-            self.records.desired_x.add(base + Duration.from_msg(point.time_from_start).nanoseconds,
-                               np.array([p.x, p.y, p.z]))
+        self.records.add_workspace_reference(msg)
 
     def _on_joint_reference(self, msg: JointTrajectory) -> None:
-        base = Time.from_msg(msg.header.stamp).nanoseconds
-        names = list(msg.joint_names)
-        for point in msg.points:
-            self.records.desired_q.add(base + Duration.from_msg(point.time_from_start).nanoseconds,
-                               self.anat.reorder(names, np.asarray(point.positions, float)))
+        self.records.add_joint_reference(msg)
 
     def _on_path(self, msg: PathMsg) -> None:
-        if msg.poses:
-            self.records.t_begin = Time.from_msg(msg.header.stamp).nanoseconds
-            self.records.t_end = Time.from_msg(msg.poses[-1].header.stamp).nanoseconds
+        self.records.add_path(msg)
 
     def finished(self) -> bool:
         """True once every recorded stream has reached the end of the run.

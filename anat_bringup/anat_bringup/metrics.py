@@ -141,6 +141,11 @@ def format_table(metrics: Metrics, true_state: bool = True) -> str:
     return '\n'.join(lines)
 
 
+def stamp_ns(stamp: Any) -> int:
+    """A builtin_interfaces Time or Duration (any object with sec, nanosec) in [ns]."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
 class Series:
     """Samples of a vector signal by stamp [ns], interpolated linearly between them."""
 
@@ -191,6 +196,54 @@ class RunRecords:
         self.desired_q = Series()
         self.t_begin: int | None = None
         self.t_end: int | None = None
+
+    # One conversion of each topic's message into the records, for rclpy's messages
+    # (live) and rosbags' (a bag) alike: both have the ROS field names. Each returns the
+    # message's stamp [ns].
+    def add_error(self, msg: Any) -> int:
+        """anat_controller/tracking_error (JointState): q_d - q by stamp."""
+        t = stamp_ns(msg.header.stamp)
+        self.errors[t] = np.asarray(msg.position, dtype=float)
+        return t
+
+    def add_tool(self, msg: Any) -> int:
+        """tool_position (PointStamped)."""
+        t, p = stamp_ns(msg.header.stamp), msg.point
+        self.tool[t] = np.array([p.x, p.y, p.z])
+        return t
+
+    def joint_state(self, msg: Any) -> tuple[int, np.ndarray]:
+        """A JointState's stamp and positions in the model's joint order."""
+        return stamp_ns(msg.header.stamp), self.anat.reorder(
+            list(msg.name), np.asarray(msg.position, dtype=float))
+
+    def add_true(self, msg: Any) -> int:
+        """anat_mock_plant/true_joint_states (JointState)."""
+        t, q = self.joint_state(msg)
+        self.true_q[t] = q
+        return t
+
+    def add_workspace_reference(self, msg: Any) -> None:
+        """workspace_reference (MultiDOFJointTrajectory): x_d by time."""
+        base = stamp_ns(msg.header.stamp)
+        for point in msg.points:
+            p = point.transforms[0].translation
+            self.desired_x.add(base + stamp_ns(point.time_from_start),
+                               np.array([p.x, p.y, p.z]))
+
+    def add_joint_reference(self, msg: Any) -> None:
+        """joint_reference (JointTrajectory): q_d by time, in the model's joint order."""
+        base = stamp_ns(msg.header.stamp)
+        names = list(msg.joint_names)
+        for point in msg.points:
+            self.desired_q.add(base + stamp_ns(point.time_from_start),
+                               self.anat.reorder(names, np.asarray(point.positions, float)))
+
+    def add_path(self, msg: Any) -> None:
+        """workspace_path (Path): the motion's span, its first and last pose stamps."""
+        if len(msg.poses):
+            self.t_begin = stamp_ns(msg.header.stamp)
+            self.t_end = stamp_ns(msg.poses[-1].header.stamp)
 
     def motion(self, t_ns: int) -> bool:
         """Whether ``t_ns`` lies within the planned motion."""

@@ -50,11 +50,6 @@ TOPICS = {
 FIGURES = ('fig5_workspace.png', 'fig6_joints.png', 'fig7_errors.png')
 
 
-def stamp_ns(stamp: Any) -> int:
-    """A builtin_interfaces/Time (or Duration) as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 @dataclass
 class RunData:
     """A run read from a bag: the records of its metrics, the streams of its figures."""
@@ -120,30 +115,20 @@ def load_run(bag: Path) -> RunData:
         for item in reader.messages(list(by_topic)):
             key, msg = by_topic[item.topic], item.msg
             if key == 'error':
-                records.errors[stamp_ns(msg.header.stamp)] = np.asarray(msg.position, float)
+                records.add_error(msg)
             elif key == 'tool':
-                p = msg.point
-                records.tool[stamp_ns(msg.header.stamp)] = np.array([p.x, p.y, p.z])
-            elif key in ('true', 'state'):
-                q = anat.reorder(list(msg.name), np.asarray(msg.position, float))
-                target = records.true_q if key == 'true' else data.measured_q
-                target[stamp_ns(msg.header.stamp)] = q
+                records.add_tool(msg)
+            elif key == 'true':
+                records.add_true(msg)
+            elif key == 'state':
+                t, q = records.joint_state(msg)
+                data.measured_q[t] = q
             elif key == 'workspace_reference':
-                base = stamp_ns(msg.header.stamp)
-                for point in msg.points:
-                    t = point.transforms[0].translation
-                    records.desired_x.add(base + stamp_ns(point.time_from_start),
-                                          np.array([t.x, t.y, t.z]))
+                records.add_workspace_reference(msg)
             elif key == 'joint_reference':
-                base = stamp_ns(msg.header.stamp)
-                joint_names = list(msg.joint_names)
-                for point in msg.points:
-                    records.desired_q.add(base + stamp_ns(point.time_from_start),
-                                          anat.reorder(joint_names,
-                                                       np.asarray(point.positions, float)))
-            elif key == 'path' and len(msg.poses):
-                records.t_begin = stamp_ns(msg.header.stamp)
-                records.t_end = stamp_ns(msg.poses[-1].header.stamp)
+                records.add_joint_reference(msg)
+            elif key == 'path':
+                records.add_path(msg)
             elif key == 'diagnostics':
                 for status in msg.status:
                     if status.name == controller and status.message:

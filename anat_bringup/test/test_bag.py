@@ -6,7 +6,6 @@ Every bag written here is read back by a second, independent reader too:
 
 from __future__ import annotations
 
-import errno
 import json
 import os
 import signal
@@ -139,7 +138,6 @@ def test_a_full_disk_is_a_bag_error_not_a_traceback(tmp_path):
             writer.write('/joint_states', k, data)
     with pytest.raises(BagError, match='no space left on the device'):
         writer.close()
-    assert errno.ENOSPC  # the reason above is ENOSPC's
 
 
 def test_the_default_selection_and_the_qos_rule():
