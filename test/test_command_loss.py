@@ -103,3 +103,24 @@ def test_hold_over_a_stalled_tick_stays_stable():
     for _ in range(5):  # five ticks of 100 ms each, the PD held over each
         held = plant.step(held, hold.torque(held.q, held.v), 0.1)
     assert abs(held.q[0] - start.q[0]) > 1e-2 or np.abs(held.v).max() > 1.0
+
+
+def test_hold_at_a_slow_host_rate_runs_the_drive_at_its_own():
+    """A plant ticking at 100 Hz: the drive's hold still samples its PD every 1 ms.
+
+    At 10 ms a sample the default hold (50 rad/s) throws the light modules (27 rad/s
+    within 2 s, seen as a test's robot thrown at 3 rad/s); at the drive's own 1 kHz it
+    holds within 1 mm / 1 mrad, slower than 0.2 rad/s.
+    """
+    anat = load_model()
+    plant = Plant(anat.model)
+    hold = GravityHold(anat.model)
+    q = np.array([0.218, 1.473, -0.554, -1.326, -0.991])
+    state = PlantState(q.copy(), np.array([0.0, 0.1, 0.1, 0.05, 0.0]))
+    hold.engage(q)
+    peak = 0.0
+    for _ in range(200):  # 2 s of 10 ms ticks
+        state, tau = hold_over(plant, hold, state, 10_000_000, 10_000_000,
+                               lambda s: (s.q, s.v))
+        peak = max(peak, float(np.abs(state.v).max()))
+    assert peak < 0.2 and np.abs(state.q - q).max() < 1e-3 and np.all(np.isfinite(tau))

@@ -175,3 +175,22 @@ def test_config_is_checked():
         McuConfig(on_command_loss='coast')
     with pytest.raises(ConfigError, match='period_us'):
         McuConfig(period_us=50)
+
+
+def test_the_drives_hold_runs_at_1khz_within_a_slow_tick():
+    """An MCU ticking every 10 ms holds a moving robot: its PD runs every 1 ms inside.
+
+    Sampled once a tick, the default hold threw the ideal chain's light modules to
+    27 rad/s within 2 s; run at the drive's own 1 kHz it stops them below 0.2 rad/s and
+    within 1 mm / 1 mrad of where it engaged.
+    """
+    m = mcu(ideal=True, period_us=10_000, command_timeout=0.05)
+    q0 = np.array([0.218, 1.473, -0.554, -1.326, -0.991])
+    m.state = PlantState(q0.copy(), np.array([0.0, 0.1, 0.1, 0.05, 0.0]))
+    m.count = m.actuator.counts(m.state.q)
+    peak = 0.0
+    for _ in range(200):
+        m.tick()
+        peak = max(peak, float(np.abs(m.state.v).max()))
+    assert m.holding and peak < 0.2, peak
+    assert np.abs(m.state.q - q0).max() < 1e-3

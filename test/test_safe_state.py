@@ -137,24 +137,26 @@ def test_command_steps_are_bounded_from_the_last_command():
     assert limit_step(tau, None, bound) is tau
 
 
-def hold_entered_moving(rate: float, v: list[float]) -> tuple[np.ndarray, float, np.ndarray]:
+def hold_entered_moving(rate: float, v: list[float], arm: list[float] | None = None
+                        ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
     """Joint 1 over 2 s of a safe hold entered at ``v`` [m/s, rad/s]; its stop; its steps.
 
-    Returns q1 [m], the stop's T [s] and per joint the largest step over the whole run
-    in units of the step bound. As the controller commands it: each step bounded while
-    the stop and the ramp run, the hold's feedback free after them.
+    Returns q1 [m], the stop's T [s], per joint the largest step over the whole run
+    in units of the step bound, and the fastest joint's speed each period. As the
+    controller commands it: each step bounded while the stop and the ramp run, the
+    hold's feedback free after them. ``arm``: joints 2-5 [rad] at the start.
     """
     anat = load_model()
     model = anat.model
-    safe, plant = SafeState(model), Plant(model)
+    safe, plant = SafeState(model, period=1.0 / rate), Plant(model)
     q = anat.neutral()
-    q[1:] = [0.6, -0.5, -0.5, -0.5]
+    q[1:] = arm or [0.6, -0.5, -0.5, -0.5]  # joints 2-5 [rad]
     state = PlantState(q.copy(), np.array(v, dtype=float))
     max_step = 0.02 * np.asarray(model.effortLimit)
     period_ns = int(1e9 / rate)
     last = np.array([62.8, 0.0, 0.0, 0.0, 0.0])  # a tracking torque, mid-lap
     safe.enter(0, state.q, last, state.v, max_step, period_ns)
-    q1, worst = [], np.zeros(5)
+    q1, speeds, worst = [], [], np.zeros(5)
     for k in range(int(2 * rate)):
         tau = safe.torque(k * period_ns, state.q, state.v)
         if safe.ramping(k * period_ns):
@@ -163,10 +165,11 @@ def hold_entered_moving(rate: float, v: list[float]) -> tuple[np.ndarray, float,
         last = tau
         state = plant.step(state, plant.saturate(tau), 1.0 / rate)
         q1.append(state.q[0])
-    return np.array(q1), safe.stop_ns * 1e-9, worst
+        speeds.append(np.abs(state.v).max())
+    return np.array(q1), safe.stop_ns * 1e-9, worst, np.array(speeds)
 
 
-@pytest.mark.parametrize('rate', [250.0, 500.0, 1000.0])
+@pytest.mark.parametrize('rate', [100.0, 125.0, 250.0, 500.0, 1000.0])
 def test_hold_entered_moving_settles_and_its_ramp_keeps_the_step_bound(rate):
     """Entering the safe state at speed: the stop keeps every step within the bound.
 
@@ -175,13 +178,20 @@ def test_hold_entered_moving_settles_and_its_ramp_keeps_the_step_bound(rate):
     hold after the stop too (its feedback is not rate-limited: it need not be), and
     joint 1 settles within 10 cm. (The safe state of an earlier version held at the
     position of entry at once: stopping 0.19 m/s it stepped joint 1 by 24 N a period,
-    5 times the bound, and sent it back up at 0.12 m/s.)
+    5 times the bound, and sent it back up at 0.12 m/s. At 100 Hz the hold's PD at its
+    full 50 rad/s threw the light modules at 10-24 rad/s; capped for the period, every
+    joint settles.)
     """
     for v in ([0.5, 0.0, 0.0, 0.0, 0.0], [-0.185, 0.34, -0.28, -0.64, -0.32]):
-        q1, stop, worst = hold_entered_moving(rate, v)
+        q1, stop, worst, speeds = hold_entered_moving(rate, v)
         settled = q1[len(q1) // 2:]
         assert np.ptp(settled) < 1e-4 and abs(q1 - 0.25).max() < 0.1
+        assert speeds[len(speeds) // 2:].max() < 0.05, (v, speeds.max())
         assert stop >= 0.05 and np.all(worst <= 1.0 + 1e-9), (v, worst)
+    # Where a fault test's e-stop was entered (at 100 Hz, before the cap: 10-24 rad/s).
+    *_, speeds = hold_entered_moving(rate, [0.0, 0.1, 0.1, 0.05, 0.0],
+                                     [1.473, -0.554, -1.326, -0.991])
+    assert speeds[len(speeds) // 2:].max() < 0.05, speeds.max()
 
 
 def test_drive_echo_tells_the_drives_own_torque_from_ours():

@@ -122,33 +122,71 @@ def chain_model(joints: int) -> AnatModel:
         os.unlink(handle.name)
 
 
+class CoreTick:
+    """The loop's cores on ``anat`` along the default rectangle, ``count`` ticks of ``dt``.
+
+    ``tick(k)``: one whole tick (the rectangle sample, the IK step, the checked law and
+    its output stage, the plant step), with everything allocated beforehand.
+    """
+
+    def __init__(self, anat: AnatModel, count: int, dt: float = 1e-3) -> None:
+        """The references along ``count`` + 300 ticks, the plant at the first."""
+        self.model, self.n, self.dt = anat.model, anat.nq, dt
+        self.rect = Rectangle(RectangleConfig(laps=100))
+        self.ik = ClikIntegrator(anat)
+        self.output = TorqueOutput(make_law('hierarchical', self.model, gains_for(self.n)),
+                                   self.model)
+        self.plant = Plant(self.model)
+        s0 = self.rect.sample(0.0)
+        self.refs = [self.ik.start(s0.x, s0.x_dot, s0.x_ddot)]
+        self.samples = [self.rect.sample(k * dt) for k in range(count + 300)]
+        for s in self.samples[1:]:
+            self.refs.append(self.ik.step(self.refs[-1], s.x, s.x_dot, s.x_ddot, dt))
+        self.state = PlantState(self.refs[0].q.copy(), self.refs[0].v.copy())
+
+    def tick(self, k: int) -> None:
+        """Tick ``k`` (0 <= k < count + 300)."""
+        s = self.rect.sample(k * self.dt)
+        r = self.ik.step(self.refs[k], s.x, s.x_dot, s.x_ddot, self.dt)
+        command = self.output.compute(self.state.q, self.state.v, r.q, r.v, r.a)
+        self.plant.step(self.state, command.tau, self.dt)
+
+
+def tick_wall_us(seconds: float = 1.0, anat: AnatModel | None = None) -> float:
+    """The mean wall-clock time of a whole tick of the cores, now, on this machine [us].
+
+    Ticks in a loop for ``seconds`` of wall clock, beside whatever else the machine runs:
+    the mean (wall time / ticks), not the median of the benchmark's rows, so that the time
+    the process did not get the CPU (other processes, a host that steals the vCPU) counts.
+    About 64 us on a quiet 2-core EPYC machine (``bench/results.md``); the real-time tests
+    choose their rate from it (``ros_helpers.realtime_rate``).
+    """
+    cores = CoreTick(anat or load_model(), 1000)
+    for k in range(50):
+        cores.tick(k)
+    ticks, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        if ticks % 1000 == 999:  # back to the start of the references, the plant with them
+            cores.state = PlantState(cores.refs[0].q.copy(), cores.refs[0].v.copy())
+        cores.tick(ticks % 1000)
+        ticks += 1
+    return elapsed / ticks * 1e6
+
+
 def core_rows(anat: AnatModel, count: int, repeats: int, dt: float = 1e-3
               ) -> dict[str, Any]:
     """The loop's cores on ``anat`` along the default rectangle, and the reference calls."""
-    model, data, n = anat.model, anat.model.createData(), anat.nq
-    rect = Rectangle(RectangleConfig(laps=100))
-    ik = ClikIntegrator(anat)
-    output = TorqueOutput(make_law('hierarchical', model, gains_for(n)), model)
-    plant = Plant(model)
-    s0 = rect.sample(0.0)
-    refs = [ik.start(s0.x, s0.x_dot, s0.x_ddot)]
-    samples = [rect.sample(k * dt) for k in range(count + 300)]
-    for s in samples[1:]:
-        refs.append(ik.step(refs[-1], s.x, s.x_dot, s.x_ddot, dt))
-    state = PlantState(refs[0].q.copy(), refs[0].v.copy())
+    cores = CoreTick(anat, count, dt)
+    model, n, plant, output = cores.model, cores.n, cores.plant, cores.output
+    data, refs, samples, state, ik = (model.createData(), cores.refs, cores.samples,
+                                      cores.state, cores.ik)
     q, v, zero = refs[0].q.copy(), refs[0].v.copy(), np.zeros(n)
     tau = output.compute(q, v, refs[1].q, refs[1].v, refs[1].a).tau
-
-    def tick(k: int) -> None:
-        s = rect.sample(k * dt)
-        r = ik.step(refs[k], s.x, s.x_dot, s.x_ddot, dt)
-        command = output.compute(state.q, state.v, r.q, r.v, r.a)
-        plant.step(state, command.tau, dt)
 
     fns: dict[str, Callable[[int], object]] = {
         'rnea': lambda k: pin.rnea(model, data, q, v, zero),
         'aba': lambda k: pin.aba(model, data, q, v, tau),
-        'rectangle.sample': lambda k: rect.sample(k * dt),
+        'rectangle.sample': lambda k: cores.rect.sample(k * dt),
         'ik.step': lambda k: ik.step(refs[k], samples[k].x, samples[k].x_dot,
                                      samples[k].x_ddot, dt),
         'law, inputs checked': lambda k: output.raw(state.q, state.v, refs[k].q, refs[k].v,
@@ -156,7 +194,7 @@ def core_rows(anat: AnatModel, count: int, repeats: int, dt: float = 1e-3
         'torque output (law + clamp)': lambda k: output.compute(
             state.q, state.v, refs[k].q, refs[k].v, refs[k].a),
         'plant.step': lambda k: plant.step(state, tau, dt),
-        'whole tick': tick,
+        'whole tick': cores.tick,
     }
     rows, runs = time_rows(fns, count, repeats)
     substeps = max(1, int(np.ceil(dt / plant.config.max_step - 1e-9)))

@@ -22,6 +22,38 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 _IDS = itertools.count()
 
+#: The rates a real-time test may run at [Hz], each a whole number of microseconds.
+RATES = (1000.0, 500.0, 400.0, 250.0, 200.0, 125.0, 100.0)
+#: Whole ticks of the cores (``tick_wall_us``) a period must have room for, by the kind of
+#: graph: the loop's nodes in one process; or in several processes (each of them wakes up,
+#: takes and sends its messages every period). On a quiet 2-core machine (64 us a tick,
+#: ``bench/results.md``) the composed loop held 99.5 % of the periods at 1 kHz (15.6
+#: ticks a period), 95 % at 1250 Hz (12.5) and 72 % at 1500 Hz (10.4); the processes
+#: layout 99 % at 500 Hz (31) and 93 % at 1 kHz (15.6).
+TICKS_PER_PERIOD = {'composed': 12.0, 'processes': 24.0}
+
+
+def realtime_rate(nominal: float, layout: str) -> float:
+    """The rate of a real-time test: ``nominal``, or lower where the machine has no room.
+
+    The highest of RATES up to ``nominal`` that the machine has room for now, not below
+    100 Hz.
+    A real-time test checks behaviour (it closes the loop, tracks, holds, reacts to a
+    fault), and ``make bench`` the timing. A machine that runs the cores several times
+    slower than usual (seen here: 3 x, and 5.5 x in a CI run, where 1 kHz composed kept
+    10 % of its periods and 250 Hz across processes answered none on time) has not the
+    CPU for the nominal rate: the test runs at the rate whose period has room for
+    ``TICKS_PER_PERIOD[layout]`` whole ticks of the cores, as measured now for 1 s.
+    """
+    from anat_bringup.benchmark import tick_wall_us  # pinocchio: only where it is needed
+
+    tick = tick_wall_us(1.0)
+    budget = TICKS_PER_PERIOD[layout] * tick * 1e-6
+    rate = next((r for r in RATES if r <= nominal and 1.0 / r >= budget), RATES[-1])
+    print(f'real-time test at {rate:g} Hz (nominal {nominal:g} Hz, {layout}): a whole tick '
+          f'of the cores takes {tick:.0f} us now')
+    return rate
+
 
 def new_domain_id() -> int:
     """A domain id in 20..99 that no other test of this session uses."""

@@ -29,18 +29,23 @@ from ros_helpers import (
     new_domain_id,
     node_args,
     probe,
+    realtime_rate,
     samples,
     started,
     status_since,
     wait_for,
 )
 
-#: [Hz] light enough for a loaded CI machine, one process per node. (At 500 Hz, on a
-#: machine 2-3 x slower than usual, the loop stalled for 10 ms at a time and answered
-#: in bunches; entering the e-stop then, the stop's commands slewed at the bound while
-#: the robot ran on, and the hold's feedback stepped 13 N a period once it took over.
-#: These tests check the reactions to faults, not the loop's timing: make bench does.)
-RATE = 250.0
+#: [Hz] light enough for a loaded CI machine, one process per node, or lower where the
+#: machine has not the CPU for it now (``realtime_rate``). (At 500 Hz, on a machine 2-3 x
+#: slower than usual, the loop stalled for 10 ms at a time and answered in bunches;
+#: entering the e-stop then, the stop's commands slewed at the bound while the robot ran
+#: on, and the hold's feedback stepped 13 N a period once it took over. At 250 Hz on a
+#: machine 5.5 x slower, the states came 12-50 ms apart, commands were refused as late
+#: and the drive's hold engaged and released every few hundred ms: joint 1 fell and was
+#: thrown at 1.2 m/s.) These tests check the reactions to faults, not the loop's
+#: timing: make bench does.
+NOMINAL_RATE = 250.0
 COMMAND_TIMEOUT = 0.1  # [s] the plant's default
 SETTLED = 0.25  # [s] after a kill: the timeout, the transport and a margin
 #: The largest change from one command to the next (the controller's max_torque_step)
@@ -50,14 +55,14 @@ STEP_BOUND = 0.02
 EFFORT_LIMIT = load_model().model.effortLimit
 
 
-def graph_files(tmp_path: Path, reaction: str) -> list[str]:
+def graph_files(tmp_path: Path, reaction: str, rate: float) -> list[str]:
     """The ROS arguments of every node: a long run of short laps, the plant's reaction."""
     laps = tmp_path / 'laps.yaml'
     laps.write_text(yaml.safe_dump({
         '/**/anat_rectangle_trajectory': {'ros__parameters': {'lap_duration': 4.0,
                                                               'start_delay': 2.0}},
         '/**/anat_mock_plant': {'ros__parameters': {'on_command_loss': reaction}}}))
-    plan = plan_graph('realtime', rate=RATE, laps=50, params_file=laps)
+    plan = plan_graph('realtime', rate=rate, laps=50, params_file=laps)
     generated = tmp_path / 'graph.yaml'
     generated.write_text(yaml.safe_dump(plan.parameter_file()))
     return ['--params-file', str(laps), '--params-file', str(generated)]
@@ -101,7 +106,8 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
     controller reports the lost state as an ERROR in /diagnostics.
     """
     domain = new_domain_id()
-    ros_args = graph_files(tmp_path, reaction)
+    rate = realtime_rate(NOMINAL_RATE, 'processes')
+    ros_args = graph_files(tmp_path, reaction, rate)
     follow = tmp_path / 'follow.jsonl'
     modules = {node.name: node.module for node in NODES}
     controller_args = node_args(modules[CONTROLLER], *ros_args)
@@ -130,7 +136,7 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
                 tracked = min(s['rx'] for s in samples(follow) if 'name' in s
                               and s['rx'] > started_at and CONTROLLER in s['name']
                               and 'hierarchical control' in s['message'])
-                steps = effort_steps(follow, tracked, time.monotonic())
+                steps = effort_steps(follow, tracked, time.monotonic(), rate)
                 assert np.all(steps <= bound), (k, steps)
             t_kill = kill(controller)
             time.sleep(1.2)
@@ -154,7 +160,7 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
     assert len(deaf) <= 2, deaf
 
 
-def effort_steps(path: Path, since: float, until: float) -> np.ndarray:
+def effort_steps(path: Path, since: float, until: float, rate: float) -> np.ndarray:
     """Per joint, the largest change from one effort_command to the next, per period.
 
     Each command answers one state (its stamp); on a loaded machine the probe misses
@@ -171,7 +177,7 @@ def effort_steps(path: Path, since: float, until: float) -> np.ndarray:
     applied = {round(s['s'], 6): s['e'][:5] for s in got if 'e' in s}
     seen = [s for s in got if 'c' in s and since <= s['rx'] <= until]
     efforts = np.array([s['c'][:5] for s in seen])
-    periods = np.maximum(1.0, np.round(np.diff([s['s'] for s in seen]) * RATE))
+    periods = np.maximum(1.0, np.round(np.diff([s['s'] for s in seen]) * rate))
     steps = np.abs(np.diff(efforts, axis=0)) / periods[:, None]
     unseen = [np.inf] * 5  # the probe missed that state: the step between commands
     acting = np.array([applied.get(round(s['s'], 6), unseen) for s in seen[1:]])
@@ -201,13 +207,13 @@ def takeover_step(path: Path, since: float, acting_since: float | None = None) -
                       np.abs(command - np.array(applied[-1]['e'][:5])))
 
 
-def start_graph(stack: ExitStack, tmp_path: Path, domain: int, follow: Path
+def start_graph(stack: ExitStack, tmp_path: Path, domain: int, follow: Path, rate: float
                 ) -> dict[str, subprocess.Popen]:
     """The follow probe, then every node (drive reaction 'hold'), until the controller tracks.
 
     Returns each node's process by name.
     """
-    ros_args = graph_files(tmp_path, 'hold')
+    ros_args = graph_files(tmp_path, 'hold', rate)
     stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
                                 domain, tmp_path / 'probe.log'))
     time.sleep(1.5)  # the probe is up before the nodes announce themselves
@@ -236,11 +242,12 @@ def test_emergency_stop_holds_and_reset_resumes_without_a_torque_step(tmp_path):
     after it the applied torque changes by no more than it does while tracking.
     """
     domain = new_domain_id()
+    rate = realtime_rate(NOMINAL_RATE, 'processes')
     follow = tmp_path / 'follow.jsonl'
     with ExitStack() as stack:
-        start_graph(stack, tmp_path, domain, follow)
+        start_graph(stack, tmp_path, domain, follow, rate)
         time.sleep(1.0)
-        tracking = effort_steps(follow, time.monotonic() - 1.0, time.monotonic())
+        tracking = effort_steps(follow, time.monotonic() - 1.0, time.monotonic(), rate)
         t_stop = estop(domain, True)
         wait_for(lambda: status_since(follow, CONTROLLER, t_stop, 'emergency stop latched',
                                       level=2), 3.0, 'the e-stop report')
@@ -250,8 +257,8 @@ def test_emergency_stop_holds_and_reset_resumes_without_a_torque_step(tmp_path):
         wait_for(lambda: status_since(follow, CONTROLLER, t_reset, 'hierarchical control'),
                  5.0, 'tracking after the reset')
         time.sleep(1.0)
-        resumed = effort_steps(follow, t_reset - 0.05, time.monotonic())
-        stopping = effort_steps(follow, t_stop - 0.05, t_stop + 0.3)
+        resumed = effort_steps(follow, t_reset - 0.05, time.monotonic(), rate)
+        stopping = effort_steps(follow, t_stop - 0.05, t_stop + 0.3, rate)
     assert held and max(held) - min(held) < 1e-3
     bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
     assert np.all(stopping <= bound), (stopping, bound)
@@ -267,9 +274,10 @@ def test_a_stalled_controller_takes_over_from_the_drives_hold_without_a_step(tmp
     (its safe state's stop and its resume blend included), until it tracks again.
     """
     domain = new_domain_id()
+    rate = realtime_rate(NOMINAL_RATE, 'processes')
     follow = tmp_path / 'follow.jsonl'
     with ExitStack() as stack:
-        controller = start_graph(stack, tmp_path, domain, follow)[CONTROLLER]
+        controller = start_graph(stack, tmp_path, domain, follow, rate)[CONTROLLER]
         time.sleep(1.0)
         t_stop = time.monotonic()
         os.killpg(controller.pid, signal.SIGSTOP)
@@ -286,7 +294,7 @@ def test_a_stalled_controller_takes_over_from_the_drives_hold_without_a_step(tmp
         time.sleep(1.0)
         held = joint1_after(follow, t_stop + SETTLED, t_cont)
         handover = takeover_step(follow, t_cont, acting_since=t_stop)
-        steps = effort_steps(follow, t_cont, time.monotonic())
+        steps = effort_steps(follow, t_cont, time.monotonic(), rate)
     assert held and max(held) - min(held) < 1e-3, (min(held), max(held))
     bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
     assert np.all(handover <= bound), (handover, bound)
@@ -305,9 +313,10 @@ def test_bad_input_battery_is_refused_counted_reported_and_safe(tmp_path):
     velocity limit): the good inputs kept flowing, the bad ones changed nothing.
     """
     domain = new_domain_id()
+    rate = realtime_rate(NOMINAL_RATE, 'processes')
     out = tmp_path / 'battery.json'
     with ExitStack() as stack:
-        start_graph(stack, tmp_path, domain, tmp_path / 'follow.jsonl')
+        start_graph(stack, tmp_path, domain, tmp_path / 'follow.jsonl', rate)
         result = probe(domain, 'battery', str(out), timeout=240.0)
         assert result.returncode == 0, result.stderr
     data = json.loads(out.read_text())
@@ -352,7 +361,8 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(t
     nothing; a restarted plant is tracked again.
     """
     domain = new_domain_id()
-    ros_args = graph_files(tmp_path, 'hold')
+    rate = realtime_rate(NOMINAL_RATE, 'processes')
+    ros_args = graph_files(tmp_path, 'hold', rate)
     follow = tmp_path / 'follow.jsonl'
     modules = {node.name: node.module for node in NODES}
     deaf: list[str] = []

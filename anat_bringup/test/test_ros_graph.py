@@ -25,6 +25,7 @@ from ros_helpers import (
     new_domain_id,
     node_args,
     probe,
+    realtime_rate,
     ros_env,
     started,
 )
@@ -174,33 +175,34 @@ def assert_loop_closed(loop: dict) -> None:
     assert 0.0 < loop['command_latency_p50_ms'] < 20.0, loop
 
 
-def test_realtime_holds_1khz_composed_and_tracks(tmp_path):
-    """Real time at 1 kHz, composed (the default): the loop closes at its rate and tracks.
+def test_realtime_composed_at_1khz_closes_the_loop_and_tracks(tmp_path):
+    """Real time, composed (the default), at 1 kHz where the machine has room: it tracks.
 
     What a loaded or slow CI machine does not change (``make bench`` shows the timing
-    floors; a test asserts no timing figure): the loop ran on the 1 kHz clock, the
-    plant had an answer to nearly every state it sent, joint 1 (63 N of weight) kept
-    within 10 mm of its path and no joint diverged. On this machine while it ran 1.7 x
-    slower than usual, the saturated loop (30-50 % of the periods on time) tracked within
-    0.013-0.18 rad, the worst on joint 2, the paper's least damped (kd 1.85); a quiet
-    machine tracks within 4e-4 rad (``make bench``).
+    floors; a test asserts no timing figure): the loop ran on its clock, the plant had an
+    answer to nearly every state it sent, and it tracked. The rate is 1 kHz, or lower on
+    a machine that has not the CPU for it now (``realtime_rate``; at 1 kHz on a machine
+    1.7 x slower than usual, 30-50 % of the periods were on time and joint 2 strayed by
+    up to 0.18 rad; 5.5 x slower, 10 % and 0.14 rad). A quiet machine tracks within
+    4e-4 rad at 1 kHz (``make bench``).
     """
     domain = new_domain_id()
+    rate = realtime_rate(1000.0, 'composed')
     params = short_lap(tmp_path, 'rt', 4.0, start_delay=2.0)
     result, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--params',
-                                 str(params))
+                                 str(params), '--rate', f'{rate:g}')
     assert result.returncode == 0, result.stdout + result.stderr
-    assert metrics['control_rate_hz'] == 1000.0 and metrics['mode'] == 'realtime'
+    assert metrics['control_rate_hz'] == rate and metrics['mode'] == 'realtime'
     assert metrics['layout'] == 'composed' and metrics['executor'] == 'events'
     assert set(metrics['cpu_fraction']) == {'anat_loop', 'anat_reference'}
     loop = metrics['loop']
     print('real-time loop (figures, not bounds):', loop)
-    assert loop['periods'] >= 4000, loop  # 6 s on the 1 ms clock
+    assert loop['periods'] >= 4.0 * rate, loop  # 6 s on the loop's clock
     assert_loop_closed(loop)
-    assert metrics['ticks'] >= 0.3 * metrics['expected_ticks'], metrics
+    assert metrics['ticks'] >= 0.5 * metrics['expected_ticks'], metrics
     errors = metrics['max_abs_joint_error_rad']
-    assert errors[0] < 0.01 and max(errors) < 0.5, metrics
-    assert metrics['max_workspace_error_m'] < 0.1, metrics
+    assert errors[0] < 0.005 and max(errors) < 0.075, metrics  # the paper's bound
+    assert metrics['max_workspace_error_m'] < 0.02, metrics
     # Records over the lap as they arrived: a burst behind a stall of the loaded machine
     # moves it by a few tenths (1.105 once, after the fault tests); a slowed clock would
     # not be near 1.
@@ -208,20 +210,22 @@ def test_realtime_holds_1khz_composed_and_tracks(tmp_path):
 
 
 def test_realtime_processes_layout_at_250hz(tmp_path):
-    """One process per node, the SingleThreadedExecutor, 250 Hz: it runs and tracks.
+    """One process per node, the SingleThreadedExecutor, 250 Hz (or lower): it tracks.
 
     On the normal scheduler (--loop-priority 0; the SCHED_FIFO path is the composed
     test's): on a slow 2-core machine the plant and the controller, two FIFO processes
     at 0.6-0.7 of a core each, starved the IK, and the controller held the whole run
-    (which the metrics now refuse, where they reported zero errors before).
+    (which the metrics now refuse, where they reported zero errors before). 250 Hz, or
+    lower where the machine has not the CPU for it now (``realtime_rate``).
     """
     domain = new_domain_id()
+    rate = realtime_rate(250.0, 'processes')
     params = short_lap(tmp_path, 'rt', 3.0, start_delay=2.0)
     result, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--rate',
-                                 '250', '--params', str(params), '--layout', 'processes',
+                                 f'{rate:g}', '--params', str(params), '--layout', 'processes',
                                  '--executor', 'single', '--loop-priority', '0')
     assert result.returncode == 0, result.stdout + result.stderr
-    assert metrics['control_rate_hz'] == 250.0 and metrics['layout'] == 'processes'
+    assert metrics['control_rate_hz'] == rate and metrics['layout'] == 'processes'
     assert metrics['loop_priority'] == 0 and len(metrics['cpu_fraction']) == 4
     print('real-time loop (figures, not bounds):', metrics['loop'])
     assert_loop_closed(metrics['loop'])

@@ -25,6 +25,7 @@ from ros_helpers import (
     new_domain_id,
     node_args,
     probe,
+    realtime_rate,
     samples,
     started,
     status_since,
@@ -32,23 +33,25 @@ from ros_helpers import (
 )
 
 BRIDGE = 'anat_serial_bridge'
-PERIOD_US = 2000  # 500 Hz: light enough for a loaded CI machine
+#: [Hz] the MCU's rate where the machine has room for it (``realtime_rate``): light enough
+#: for a loaded CI machine, an emulator, a bridge, a controller and a probe in processes.
+NOMINAL_RATE = 500.0
 
 
-def params_file(tmp_path: Path, link: Path) -> Path:
+def params_file(tmp_path: Path, link: Path, rate: float) -> Path:
     """The bridge on ``link``; the controller at the MCU's rate, on arrival of states."""
     path = tmp_path / 'params.yaml'
     path.write_text(yaml.safe_dump({
         '/**/anat_serial_bridge': {'ros__parameters': {'port': str(link),
                                                        'reconnect_period': 0.2}},
-        '/**/anat_controller': {'ros__parameters': {'rate': 1e6 / PERIOD_US}}}))
+        '/**/anat_controller': {'ros__parameters': {'rate': rate}}}))
     return path
 
 
-def emulator_args(link: Path) -> list[str]:
-    """The emulator in real time at 500 Hz on a pty linked at ``link``."""
+def emulator_args(link: Path, rate: float) -> list[str]:
+    """The emulator in real time at ``rate`` on a pty linked at ``link``."""
     return ['-m', 'anat_hw_bridge.mcu_emulator', '--link', str(link), '--period-us',
-            str(PERIOD_US)]
+            str(round(1e6 / rate))]
 
 
 def wait_link(link: Path, timeout: float = 30.0) -> None:
@@ -71,8 +74,9 @@ class Link:
         """The probe (on joint_states), then the emulator; its pty is linked."""
         self.stack, self.tmp_path = stack, tmp_path
         self.domain = new_domain_id()
+        self.rate = realtime_rate(NOMINAL_RATE, 'processes')
         self.link = tmp_path / 'mcu'
-        self.params = params_file(tmp_path, self.link)
+        self.params = params_file(tmp_path, self.link, self.rate)
         self.follow = tmp_path / 'follow.jsonl'
         stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(self.follow),
                                      'joint_states'], self.domain, tmp_path / 'probe.log'))
@@ -81,7 +85,8 @@ class Link:
 
     def start_emulator(self, log: str) -> subprocess.Popen:
         """An emulator on the link (again); returns once its pty is linked."""
-        proc = self.stack.enter_context(started(emulator_args(self.link), self.domain,
+        proc = self.stack.enter_context(started(emulator_args(self.link, self.rate),
+                                                self.domain,
                                                 self.tmp_path / f'{log}.log'))
         wait_link(self.link)
         return proc
@@ -138,7 +143,8 @@ def test_bridge_closes_the_loop_and_survives_losing_the_controller_and_the_port(
         rig.wait_enabled()
         time.sleep(2.0)  # the controller's hold takes over from the drive's (0.7 mm)
         held = joint1_after(follow, time.monotonic() - 1.0, time.monotonic())
-        assert len(held) > 100 and max(held) - min(held) < 1e-3, (len(held), held[:3])
+        assert len(held) > 0.5 * rig.rate and max(held) - min(held) < 1e-3, (len(held),
+                                                                             held[:3])
 
         # The controller dies: the safe output, and the drive holds.
         t_kill = kill(controller)
@@ -146,7 +152,8 @@ def test_bridge_closes_the_loop_and_survives_losing_the_controller_and_the_port(
                  'the bridge to send the safe output')
         time.sleep(1.0)
         after = joint1_after(follow, t_kill + 0.2, time.monotonic())
-        assert len(after) > 100 and max(after) - min(after) < 1e-3, (min(after), max(after))
+        assert len(after) > 0.4 * rig.rate and max(after) - min(after) < 1e-3, (
+            min(after), max(after))
         assert status_since(follow, BRIDGE, t_kill, 'torque disabled')
 
         # The port dies: reported, and joint_states stops.
@@ -165,7 +172,7 @@ def test_bridge_closes_the_loop_and_survives_losing_the_controller_and_the_port(
         wait_for(lambda: 'reconnected' in rig.bridge_log(), 30.0, 'the bridge to reconnect')
         rig.wait_enabled(30.0)
         time.sleep(2.0)
-        assert states_between(follow, t_back, time.monotonic()) > 100
+        assert states_between(follow, t_back, time.monotonic()) > 0.5 * rig.rate
         held = joint1_after(follow, time.monotonic() - 1.0, time.monotonic())
         assert max(held) - min(held) < 1e-3
         # The link's figures are in /diagnostics (a status line per report).
@@ -204,20 +211,23 @@ def test_lockstep_through_the_pty_tracks_as_the_mock_plant_does(tmp_path):
 
 
 def test_realtime_through_the_emulator_at_500hz(tmp_path):
-    """Real time at 500 Hz and 1 Mbaud, the ideal chain (the link's timing alone).
+    """Real time at 500 Hz (or lower: ``realtime_rate``) and 1 Mbaud, the ideal chain.
 
-    The bridge composed with the controller, the emulator in its own process. Loose
-    enough for a loaded CI machine (``make bench`` shows the figures): the cycles
-    complete (the state before each one answered in time) and the link's figures are in
-    the bridge's /diagnostics; it tracks within the paper's 0.075 rad.
+    The link's timing alone. The bridge composed with the controller, the emulator in
+    its own process. Loose enough for a loaded CI machine (``make bench`` shows the
+    figures): the cycles complete (the state before each one answered in time) and the
+    link's figures are in the bridge's /diagnostics; it tracks within the paper's
+    0.075 rad.
     """
     domain = new_domain_id()
-    run, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--rate', '500',
-                              '--plant', 'emulator', '--actuators', 'ideal')
+    rate = realtime_rate(NOMINAL_RATE, 'processes')
+    run, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--rate',
+                              f'{rate:g}', '--plant', 'emulator', '--actuators', 'ideal')
     assert run.returncode == 0, run.stdout + run.stderr
+    assert metrics['control_rate_hz'] == rate
     loop = metrics['loop']
     print('the link (figures, not bounds):', loop)
-    assert loop['states'] > 3000 and loop['crc_errors'] == 0, loop
+    assert loop['states'] > 6 * rate and loop['crc_errors'] == 0, loop
     assert loop['answered_on_time'] >= 0.5 * loop['states'], loop
     assert 0.0 < loop['round_trip_p50_ms'] < 20.0, loop
     assert set(metrics['cpu_fraction']) == {'anat_mcu_emulator', 'anat_loop', 'anat_reference'}
@@ -255,7 +265,7 @@ def test_a_silent_bridge_trips_the_mcu_watchdog_which_holds(tmp_path):
         assert before and after and len(resumed)
         # At 500 Hz, 5 states in 10 ms; a buffer replayed at once would be tens.
         burst = max(np.searchsorted(resumed, resumed + 0.01) - np.arange(len(resumed)))
-        assert burst <= 12, burst
+        assert burst <= 0.01 * rig.rate + 7, burst
         assert abs(after[0] - before[-1]) < 1e-3 and max(after) - min(after) < 1e-3, (
             before[-1], after[0], min(after), max(after))
 
@@ -299,7 +309,7 @@ def test_lifecycle_transitions_drive_the_link(tmp_path):
                  'the safe output')
         time.sleep(1.5)
         held = joint1_after(follow, t_inactive + 0.3, time.monotonic())
-        assert len(held) > 100 and max(held) - min(held) < 1e-3
+        assert len(held) > 0.5 * rig.rate and max(held) - min(held) < 1e-3
         assert t_active < t_inactive
 
         t_clean = transition('cleanup', 'unconfigured')

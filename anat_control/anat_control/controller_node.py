@@ -66,7 +66,8 @@ class ControllerNode(Node):
             self.anat.nq, self.config.mode, int(self.config.state_timeout * 1e9),
             int(self.config.reference_timeout * 1e9), self.config.trigger,
             ResumeBlend(np.asarray(model.velocityLimit), self.config.blend_time))
-        self.safe = SafeState(model, self.config.hold, self.config.safe_ramp)
+        self.safe = SafeState(model, self.config.hold, self.config.safe_ramp,
+                              1.0 / self.config.rate)
         self.max_step = self.config.max_torque_step * np.asarray(model.effortLimit)
         self.soft = SoftLimits(model, self.config.soft_limits)
         self.period_ns = int(round(1e9 / self.config.rate))

@@ -65,11 +65,15 @@ class SafeState:
     """A controlled stop from the measured state, then a hold against gravity, ramped in."""
 
     def __init__(self, model: pin.Model, hold: HoldConfig | None = None,
-                 ramp: float = 0.05) -> None:
-        """``ramp`` [s] > 0 is the shortest time from the last command to the full hold."""
+                 ramp: float = 0.05, period: float = 0.0) -> None:
+        """``ramp`` [s] > 0 is the shortest time from the last command to the full hold.
+
+        ``period`` [s]: the control period the hold's PD is sampled at (its bandwidth is
+        capped for it: :class:`GravityHold`).
+        """
         require_positive('safe_ramp', ramp)
         self.model, self.data = model, model.createData()
-        self.hold = GravityHold(model, hold)
+        self.hold = GravityHold(model, hold, period)
         self.ramp_ns = int(ramp * 1e9)
         self.entry_ramp_ns = self.ramp_ns  # this entry's ramp: longer for a larger offset
         self.stop_ns = self.ramp_ns  # this entry's stop T: longer for a faster robot

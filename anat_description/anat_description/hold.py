@@ -10,7 +10,10 @@ The PD gains follow from the inertia each joint feels at the hold position with 
 others free, m_i = 1 / (M^-1)_ii: Kp_i = m_i w^2 and Kd_i = 2 zeta m_i w for one
 bandwidth w [rad/s] and damping ratio zeta, so the same two numbers suit any number of
 modules. (With M_ii instead, the coupled distal modules would see up to 17 x the gain:
-unstable at a 1 ms period.) Pure (no rclpy, no clock).
+unstable at a 1 ms period.) A PD sampled every ``period`` [s] holds while w period stays
+small: at the default 50 rad/s it held sampled every 8 ms and threw the light modules at
+10 ms (a controller at 100 Hz), so the bandwidth used is at most MAX_W_PERIOD / period.
+Pure (no rclpy, no clock).
 """
 
 from __future__ import annotations
@@ -21,6 +24,9 @@ import numpy as np
 import pinocchio as pin
 
 from anat_description.validation import require_positive
+
+#: The largest w x sample period the hold uses (half the 8 ms one that still held).
+MAX_W_PERIOD = 0.25
 
 
 @dataclass(frozen=True)
@@ -43,10 +49,17 @@ class GravityHold:
     masses: the PD takes up the difference).
     """
 
-    def __init__(self, model: pin.Model, config: HoldConfig | None = None) -> None:
-        """Not engaged: :meth:`engage` sets the position to hold."""
+    def __init__(self, model: pin.Model, config: HoldConfig | None = None,
+                 period: float = 0.0) -> None:
+        """Not engaged: :meth:`engage` sets the position to hold.
+
+        ``period`` [s]: how often the PD is sampled (0: continuously, or faster than any
+        cap matters); the bandwidth is ``config.bandwidth``, at most MAX_W_PERIOD / period.
+        """
         self.model, self.data = model, model.createData()
         self.config = config if config is not None else HoldConfig()
+        self.bandwidth = (min(self.config.bandwidth, MAX_W_PERIOD / period) if period > 0
+                          else self.config.bandwidth)  # [rad/s] the w used
         self.effort_limit = np.asarray(model.effortLimit, dtype=float)
         n = int(model.nv)
         self.q_hold = np.zeros(n)  # [m, rad]
@@ -61,7 +74,7 @@ class GravityHold:
                              .copy() if feed_forward is None
                              else np.array(feed_forward, dtype=float))
         inertia = 1.0 / np.diag(pin.computeMinverse(self.model, self.data, self.q_hold))
-        w, zeta = self.config.bandwidth, self.config.damping_ratio
+        w, zeta = self.bandwidth, self.config.damping_ratio
         self.kp, self.kd = inertia * w * w, 2.0 * zeta * inertia * w
 
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:

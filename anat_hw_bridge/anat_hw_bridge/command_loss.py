@@ -27,6 +27,10 @@ from anat_hw_bridge.plant import Plant, PlantState
 
 #: The reactions, the default first.
 ON_COMMAND_LOSS = ('hold', 'brake', 'zero')
+#: [ns] the longest step of the drive's own PD loop (1 kHz): a drive runs its loop at its
+#: rate, not its host's. At the default hold gains (50 rad/s) a PD sampled every 10 ms
+#: (a plant at 100 Hz) is unstable on the light modules: 27 rad/s within 2 s.
+DRIVE_PERIOD_NS = 1_000_000
 
 
 def check_reaction(name: str) -> str:
@@ -42,16 +46,18 @@ def hold_over(plant: Plant, hold: GravityHold, state: PlantState, dt_ns: int,
               ) -> tuple[PlantState, np.ndarray]:
     """The ``hold`` reaction over ``dt_ns`` [ns]: the new state and the last torque.
 
-    The drive's PD runs at its own rate whatever its host's tick does: over a long gap
-    (a stalled tick) it is evaluated once per ``period_ns`` on ``measure(state)`` (the
-    encoders), ``first`` being the reading at the start if it is known. A PD held over
-    the whole gap would be unstable (w dt >> 1).
+    The drive's PD runs at its own rate whatever its host's tick does: over a gap (a
+    tick, or a stalled one) it is evaluated once per ``period_ns``, at most
+    DRIVE_PERIOD_NS, on ``measure(state)`` (the encoders), ``first`` being the reading at
+    the start if it is known. A PD held over the whole gap would be unstable
+    (w dt >> 1).
     """
     q, v = first if first is not None else measure(state)
     tau = hold.torque(q, v)
     remaining = int(dt_ns)
+    step_ns = min(int(period_ns), DRIVE_PERIOD_NS)
     while remaining > 0:
-        h_ns = min(remaining, int(period_ns))
+        h_ns = min(remaining, step_ns)
         tau = hold.torque(q, v)
         state = plant.step(state, tau, h_ns * 1e-9)
         remaining -= h_ns

@@ -35,7 +35,7 @@ from anat_description.model import AnatModel
 from anat_description.validation import require_positive
 from anat_hw_bridge import protocol as p
 from anat_hw_bridge.actuator import Actuator, anat_drives
-from anat_hw_bridge.command_loss import check_reaction
+from anat_hw_bridge.command_loss import DRIVE_PERIOD_NS, check_reaction
 from anat_hw_bridge.plant import Plant, PlantState
 
 #: 'ANAT' in ASCII: the emulator's firmware id (the C firmware has its own).
@@ -252,17 +252,31 @@ class Mcu:
             self.current = np.zeros(self.n)
             return
         if reaction == 'zero':
-            tau = np.zeros(self.n)
-        else:
-            if not self.holding:
-                self.holding = True
-                # The last torque the drive applied; at power-up, the gravity table's.
-                feed_forward = self.tau_applied if self.tick_count else None
-                self.hold.engage(q_enc, feed_forward)
-            tau = self.hold.torque(q_enc, v_enc)
-        # The drive's own PD acts through the same chain as the host's torques.
-        applied, self.current = self.actuator.torque(tau, v_enc)
-        self.state = self.plant.step(self.state, self.plant.saturate(applied), self.period_s)
+            applied, self.current = self.actuator.torque(np.zeros(self.n), v_enc)
+            self.state = self.plant.step(self.state, self.plant.saturate(applied),
+                                         self.period_s)
+            self.tau_applied = applied
+            return
+        if not self.holding:
+            self.holding = True
+            # The last torque the drive applied; at power-up, the gravity table's.
+            feed_forward = self.tau_applied if self.tick_count else None
+            self.hold.engage(q_enc, feed_forward)
+        # The drive's own PD runs at its own rate, at least 1 kHz (DRIVE_PERIOD_NS),
+        # within a longer tick: sampled every 10 ms it throws the light modules. It acts
+        # through the same chain as the host's torques.
+        substeps = -(-self.config.period_us * 1000 // DRIVE_PERIOD_NS)
+        h = self.period_s / substeps
+        per_unit, last = self.actuator.counts_per_unit, self.count
+        for i in range(substeps):
+            if i:  # the encoders again, as the firmware's inner loop reads them
+                count = self.actuator.counts(self.state.q)
+                q_enc = count / per_unit
+                v_enc = (self.state.v if self.actuator.ideal
+                         else (count - last) / (h * per_unit))
+                last = count
+            applied, self.current = self.actuator.torque(self.hold.torque(q_enc, v_enc), v_enc)
+            self.state = self.plant.step(self.state, self.plant.saturate(applied), h)
         self.tau_applied = applied
 
 
