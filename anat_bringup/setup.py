@@ -32,6 +32,7 @@ setup(
             'anat_record = anat_bringup.record_cli:main',
             'anat_report = anat_bringup.report:main',
             'anat_play = anat_bringup.play_cli:main',
+            'anat_compare = anat_bringup.compare:main',
         ],
     },
 )

@@ -8,7 +8,7 @@ import pytest
 
 from anat_description.errors import ConfigError, InvalidInput
 from anat_description.model import load_model
-from anat_hw_bridge.plant import Plant, PlantConfig, PlantState
+from anat_hw_bridge.plant import CommandDelay, Plant, PlantConfig, PlantState
 
 G = 9.81  # [m/s^2]
 
@@ -168,3 +168,20 @@ def test_bad_torque_and_config_refused(anat):
         PlantConfig(mass_scale=0.0)
     with pytest.raises(ConfigError, match=r'dt = -0.001 must be finite and > 0'):
         plant.step(mid_state(anat), np.zeros(5), -1e-3)
+
+
+def test_command_delay_applies_each_command_the_given_periods_later():
+    """command_delay = 2: each command two steps after its own, the first one before.
+
+    The first command acts over the first three steps (as if the drive had held it
+    since before); 0 passes each through; outside [0, 100] is refused.
+    """
+    line = CommandDelay(2)
+    applied = [float(line.delayed(np.array([float(k)]))[0]) for k in range(5)]
+    assert applied == [0.0, 0.0, 0.0, 1.0, 2.0]
+    through = CommandDelay(0)
+    tau = np.array([3.0])
+    assert through.delayed(tau) is tau
+    for bad in (-1, 101):
+        with pytest.raises(ConfigError, match='command_delay'):
+            PlantConfig(command_delay=bad)

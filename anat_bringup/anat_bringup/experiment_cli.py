@@ -456,6 +456,10 @@ def _start_bag(processes: Processes, plan: GraphPlan, bag: Path, storage: str,
             'layout': layout, 'plant': plan.plant, 'namespace': plan.namespace,
             'urdf_path': model['urdf_path'], 'locked_joints': ','.join(model['locked_joints']),
             'locked_positions': ','.join(repr(float(p)) for p in model['locked_positions'])}
+    if plan.plant == 'mock':  # the simulated plant's mismatch, sensors and delay
+        meta.update({key: model[key] for key in ('mass_scale', 'friction_scale',
+                                                 'command_delay', 'position_noise',
+                                                 'velocity_noise', 'seed')})
     options = [str(bag), '--storage', storage, '--namespace', plan.namespace or '/',
                '--meta', *(f'{k}={v}' for k, v in meta.items())]
     if lockstep:

@@ -40,7 +40,7 @@ from anat_control.soft_limits import SoftLimitConfig, SoftLimits
 from anat_description.errors import AnatError, InfeasibleTrajectory
 from anat_description.model import AnatModel
 from anat_description.validation import require_positive
-from anat_hw_bridge.plant import Plant, PlantConfig, PlantState
+from anat_hw_bridge.plant import CommandDelay, Plant, PlantConfig, PlantState
 from anat_trajectory.rectangle import Rectangle, RectangleConfig
 
 
@@ -117,6 +117,7 @@ def run_offline(anat: AnatModel, config: SimulationConfig | None = None
     ik = ClikIntegrator(anat, cfg.ik)
     output = TorqueOutput(make_law(cfg.controller, anat.model, cfg.gains), anat.model)
     plant = Plant(anat.model, cfg.plant)
+    delay = CommandDelay(cfg.plant.command_delay)
     fk_data = anat.model.createData()
     rng = np.random.default_rng(cfg.seed)
     period_ns = int(round(1e9 / cfg.rate_hz))
@@ -165,7 +166,7 @@ def run_offline(anat: AnatModel, config: SimulationConfig | None = None
         for name, value in (('q', state.q), ('q_d', ref.q), ('tau', tau),
                             ('x', x), ('x_d', sample.x)):
             rows[name][k] = value
-        state = plant.step(state, plant.saturate(tau), period_ns * 1e-9)
+        state = plant.step(state, plant.saturate(delay.delayed(tau)), period_ns * 1e-9)
     metrics = errors.metrics(laps=cfg.rectangle.laps, mode='offline',
                              controller=cfg.controller, control_rate_hz=cfg.rate_hz,
                              duration_s=end_ns * 1e-9)

@@ -36,7 +36,7 @@ from anat_description.hold import GravityHold
 from anat_description.validation import finite_array
 from anat_hw_bridge.command_loss import hold_over
 from anat_hw_bridge.mock_plant_params import MOCK_PLANT_SPEC
-from anat_hw_bridge.plant import Plant, PlantState
+from anat_hw_bridge.plant import CommandDelay, Plant, PlantState
 from anat_hw_bridge.plant_policy import (
     AnswerMonitor,
     Brake,
@@ -64,6 +64,7 @@ class MockPlantNode(Node):
         self.config = params.config
         self.anat = model_from_values(params.values)
         self.plant = Plant(self.anat.model, self.config.plant)
+        self.delay = CommandDelay(self.config.plant.command_delay)
         n = self.anat.nq
         self.state = PlantState(self.config.start_state(self.anat), np.zeros(n))
         self.rng = np.random.default_rng(self.config.seed)
@@ -177,7 +178,7 @@ class MockPlantNode(Node):
         tick = self.watchdog.tick(now_ns)
         self._log_brake(tick.event)
         if tick.step and tick.tau is not None:
-            self.tau = self.plant.saturate(tick.tau)
+            self.tau = self.plant.saturate(self.delay.delayed(tick.tau))
             self.state = self.plant.step(self.state, self.tau, tick.dt_ns * 1e-9)
             self.counts['steps'] += 1
         elif tick.dt_ns > 0:
@@ -189,7 +190,7 @@ class MockPlantNode(Node):
 
     # lockstep ----------------------------------------------------------------------
     def _lockstep_step(self, tau: np.ndarray) -> None:
-        self.tau = self.plant.saturate(tau)
+        self.tau = self.plant.saturate(self.delay.delayed(tau))
         self.state = self.plant.step(self.state, self.tau, self.config.period_ns * 1e-9)
         self.measured = None
         self.counts['steps'] += 1
@@ -229,6 +230,7 @@ class MockPlantNode(Node):
     def _command_loss(self, dt_ns: int) -> None:
         """The drive's reaction over ``dt_ns`` [ns] without a fresh command."""
         reaction = self.config.on_command_loss
+        self.delay = CommandDelay(self.config.plant.command_delay)  # none of the old acts
         if reaction == 'brake':  # an ideal brake: the state is frozen, no effort applied
             self.tau = np.zeros(self.anat.nq)
             self.state = PlantState(self.state.q, np.zeros(self.anat.nq))

@@ -82,7 +82,8 @@ def mock_plant_config(values: Mapping[str, Any]) -> MockPlantConfig:
         friction_scale=float(values['friction_scale']),
         encoder_resolution=None if resolution == [0.0] else tuple(resolution),
         position_noise=float(values['position_noise']),
-        velocity_noise=float(values['velocity_noise']))
+        velocity_noise=float(values['velocity_noise']),
+        command_delay=int(values['command_delay']))
     return MockPlantConfig(float(values['rate']), str(values['mode']),
                            float(values['command_timeout']),
                            float(values['lockstep_timeout']), plant,
@@ -116,6 +117,9 @@ MOCK_PLANT_SPEC: NodeSpec[MockPlantConfig] = NodeSpec(
         ParamSpec('velocity_noise', 0.0, 'velocity noise std [m/s or rad/s]', 0.0, 10.0,
                   read_only=True),
         ParamSpec('seed', 0, 'seed of the measurement noise', 0, 2**31 - 1, read_only=True),
+        ParamSpec('command_delay', 0, 'extra transport delay: a command acts this many '
+                  'periods after the one it answers (0: the next period)', 0, 100,
+                  read_only=True),
         ParamSpec('command_timeout', 0.1, 'realtime: engage on_command_loss when the newest '
                   "command arrived longer ago [s], on this node's clock; at least two "
                   'periods', 1e-4, 10.0, read_only=True),

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections import deque
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -36,10 +37,14 @@ class PlantConfig:
     encoder_resolution: tuple[float, ...] | None = None  # [m or rad per count], per joint
     position_noise: float = 0.0  # [m or rad] std of the position measurement noise
     velocity_noise: float = 0.0  # [m/s or rad/s] std of the velocity measurement noise
+    command_delay: int = 0  # [periods] a command acts this many steps after its own
 
     def __post_init__(self) -> None:
         """Check every field; raise ConfigError naming field, value and rule."""
         require_positive('max_step', self.max_step)
+        if not 0 <= self.command_delay <= 100:
+            raise ConfigError(f'command_delay = {self.command_delay} must be an integer '
+                              'number of periods in [0, 100]')
         require_positive('mass_scale', self.mass_scale)
         require_positive('friction_scale', self.friction_scale, allow_zero=True)
         require_positive('position_noise', self.position_noise, allow_zero=True)
@@ -47,6 +52,29 @@ class PlantConfig:
         if self.encoder_resolution is not None:
             for i, r in enumerate(self.encoder_resolution):
                 require_positive(f'encoder_resolution[{i}]', r)
+
+
+class CommandDelay:
+    """A transport delay of ``periods`` steps between a command and the torque it sets.
+
+    ``delayed(tau)`` takes the newest command and returns the one ``periods`` steps older,
+    to apply over the coming step; until that many have come, the first one (as if the
+    drive had held it since). ``periods`` = 0 passes each command through.
+    """
+
+    def __init__(self, periods: int) -> None:
+        """An empty line of ``periods`` steps."""
+        self.periods = periods
+        self._line: deque[np.ndarray] = deque()
+
+    def delayed(self, tau: np.ndarray) -> np.ndarray:
+        """Push ``tau`` [N, N.m]; the command to apply now."""
+        if self.periods == 0:
+            return tau
+        if not self._line:
+            self._line.extend(tau.copy() for _ in range(self.periods))
+        self._line.append(tau.copy())
+        return self._line.popleft()
 
 
 class PlantState(NamedTuple):

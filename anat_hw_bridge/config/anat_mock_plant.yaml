@@ -30,6 +30,8 @@
     velocity_noise: 0.0
     # seed of the measurement noise (read-only)
     seed: 0
+    # extra transport delay: a command acts this many periods after the one it answers (0: the next period) (read-only)
+    command_delay: 0
     # realtime: engage on_command_loss when the newest command arrived longer ago [s], on this node's clock; at least two periods (read-only)
     command_timeout: 0.1
     # realtime: refuse a command whose stamp is further than this from its arrival [s] (read-only)
