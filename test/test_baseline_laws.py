@@ -41,7 +41,10 @@ def test_computed_torque_makes_every_joint_obey_eq20(anat, rng):
 
 
 def test_pd_gravity_holds_at_rest_and_scales_the_gains_by_the_inertia(anat, rng):
-    """At the reference and at rest it is gravity alone; its gains are B_ii(q0) x the paper's."""
+    """At the reference and at rest it is gravity alone; its gains are B_ii(q_mid) x Kp.
+
+    q_mid is mid-range of the limits, whatever state the law sees first.
+    """
     model = anat.model
     data = model.createData()
     law = PdGravityLaw(model)
@@ -50,11 +53,12 @@ def test_pd_gravity_holds_at_rest_and_scales_the_gains_by_the_inertia(anat, rng)
     tau = law.compute(q0, zero, q0, zero, rng.normal(size=anat.nq))
     np.testing.assert_allclose(tau, pin.computeGeneralizedGravity(model, data, q0), atol=1e-12)
     assert tau[0] == pytest.approx(63.0, rel=0.1)  # joint 1 carries the trunk
-    inertia = np.diag(pin.crba(model, data, q0))
+    inertia = np.diag(pin.crba(model, data, anat.neutral()))  # mid-range
+    assert not np.allclose(inertia, np.diag(pin.crba(model, data, q0)))
     np.testing.assert_allclose(law.joint_kp, inertia * np.array(PAPER_KP))
     np.testing.assert_allclose(law.joint_kd, inertia * np.array(PAPER_KD))
     q = q0 + 0.01
-    tau = law.compute(q, zero + 0.1, q0, zero, zero)  # gains stay those of q0
+    tau = law.compute(q, zero + 0.1, q0, zero, zero)  # gains stay those of mid-range
     expected = (law.joint_kp * (q0 - q) + law.joint_kd * (0.0 - 0.1)
                 + pin.computeGeneralizedGravity(model, data, q))
     np.testing.assert_allclose(tau, expected, atol=1e-12)

@@ -73,21 +73,25 @@ def test_every_cell_is_measured_and_the_table_is_the_same_twice(tmp_path):
 def test_a_graph_cell_equals_the_core_and_keeps_its_bag(tmp_path):
     """The delay scenario through the ROS graph in lockstep: the core's numbers, a bag.
 
-    The mock plant's ``command_delay`` acts in the graph as in the offline core: the cell
-    agrees with ``--offline`` to 1e-9, and its bag holds an effort_command for every tick
-    counted.
+    The mock plant's ``command_delay`` acts in the graph as in the offline core: the
+    cells of two laws agree with ``--offline`` to 1e-9, and the bag holds an
+    effort_command for every tick counted.
     """
     params = short_lap(tmp_path)
-    subset = ['--laws', 'hierarchical', '--scenarios', 'delay_1', '--params', str(params)]
+    subset = ['--laws', 'hierarchical,pd_gravity', '--scenarios', 'delay_1', '--params',
+              str(params)]
     assert main([*subset, '--offline', '--out', str(tmp_path / 'core')]) == 0
     assert main([*subset, '--out', str(tmp_path / 'graph'),
                  '--domain-id', str(new_domain_id())]) == 0
-    core = cells(tmp_path / 'core')['hierarchical', 'delay_1']
-    graph = cells(tmp_path / 'graph')['hierarchical', 'delay_1']
-    for name in NUMBERS:
-        assert graph[name] == pytest.approx(core[name], rel=1e-9, abs=1e-12), name
-    assert graph['saturated_ticks'] == core['saturated_ticks']
-    assert graph['ticks'] == core['ticks']  # a command in the bag for every tick, no more
+    # PD + gravity too: its gains were once scaled at the first state it saw, which the
+    # controller node's warm-up set (6 mm apart in the workspace RMS).
+    for law in ('hierarchical', 'pd_gravity'):
+        core = cells(tmp_path / 'core')[law, 'delay_1']
+        graph = cells(tmp_path / 'graph')[law, 'delay_1']
+        for name in NUMBERS:
+            assert graph[name] == pytest.approx(core[name], rel=1e-9, abs=1e-12), (law, name)
+        assert graph['saturated_ticks'] == core['saturated_ticks']
+        assert graph['ticks'] == core['ticks']  # a command in the bag for each tick
     cell = tmp_path / 'graph' / 'cells' / 'hierarchical__delay_1' / 'run'
     with BagReader(cell / 'bag') as reader:
         info = reader.custom_data  # the run's parameters: the cell's law and scenario

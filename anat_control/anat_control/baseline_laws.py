@@ -11,9 +11,12 @@ Both take the paper's gains (:class:`anat_control.hierarchical.HierarchicalConfi
   (measured here, following their references there).
 - **PD plus gravity compensation** (the industrial baseline): ``tau = Kp' (q_d - q) +
   Kd' (q_dot_d - q_dot) + G(q)``, no model of inertia, Coriolis or friction. Its joint
-  gains are the paper's scaled by the inertia each joint feels at the first state it
-  sees, ``Kp'_i = B_ii(q_0) Kp_i``, ``Kd'_i = B_ii(q_0) Kd_i``: the same bandwidth for a
-  joint alone at that configuration, so the comparison shows what the model terms buy.
+  gains are the paper's scaled by the inertia each joint feels at mid-range of the joint
+  limits, ``Kp'_i = B_ii(q_mid) Kp_i``, ``Kd'_i = B_ii(q_mid) Kd_i``: the same bandwidth
+  for a joint alone at that configuration, so the comparison shows what the model terms
+  buy. Fixed when the law is made, so that no call (a node's warm-up, the first state)
+  changes them: scaled at the first state seen, the ROS graph (warmed at mid-range) and
+  the offline loop (at the start corner) ran different gains.
 
 Pure: numpy and Pinocchio only.
 """
@@ -63,17 +66,18 @@ class ComputedTorqueLaw(_PaperGains):
 
 
 class PdGravityLaw(_PaperGains):
-    """Joint PD with gravity compensation; gains scaled by the inertia at the first state."""
+    """Joint PD with gravity compensation; gains scaled by the inertia at mid-range."""
 
     name = 'pd_gravity'
     #: The PD terms carry any NaN or inf of the inputs into the torque.
     propagates_non_finite = True
 
     def __init__(self, model: pin.Model, config: HierarchicalConfig | None = None) -> None:
-        """The paper's gains; the joint gains follow at the first call."""
+        """The paper's gains, scaled at mid-range of the joint limits."""
         super().__init__(model, config)
-        self.joint_kp: np.ndarray | None = None  # [N/m, N.m/rad]
-        self.joint_kd: np.ndarray | None = None  # [N.s/m, N.m.s/rad]
+        q_mid = 0.5 * (np.asarray(model.lowerPositionLimit, dtype=float)
+                       + np.asarray(model.upperPositionLimit, dtype=float))
+        self.joint_kp, self.joint_kd = self.scale_gains(q_mid)  # [N/m, N.m/rad], [N.s/m, ..]
 
     def scale_gains(self, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Kp' = B_ii(q0) Kp, Kd' = B_ii(q0) Kd: the paper's bandwidth at ``q0``."""
@@ -85,10 +89,8 @@ class PdGravityLaw(_PaperGains):
                 a_d: np.ndarray) -> np.ndarray:
         """tau [N, N.m] = Kp' (q_d - q) + Kd' (v_d - v) + G(q); ``a_d`` is not used."""
         kp, kd = self.joint_kp, self.joint_kd
-        if kp is None or kd is None:
-            if not np.all(np.isfinite(q)):
-                return np.full(self.model.nv, np.nan)  # the output stage names the input
-            kp, kd = self.scale_gains(q)
+        if not np.all(np.isfinite(q)):
+            return np.full(self.model.nv, np.nan)  # the output stage names the input
         gravity = pin.computeGeneralizedGravity(self.model, self.data, q)
         # 0 * a_d: a NaN or inf there still makes the torque non-finite (the contract of
         # propagates_non_finite), though the law does not use the acceleration.
