@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import errno
 import functools
+import importlib
 import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -232,6 +233,16 @@ class BagReader:
     def __exit__(self, *exc: object) -> None:
         """Close on leaving the block."""
         self.close()
+
+
+def message_class(msgtype: str) -> type:
+    """'pkg/msg/Name' -> the generated rclpy message class, imported on the call.
+
+    For the tools that publish or subscribe a bag's types (``anat_play``,
+    ``anat_record``).
+    """
+    package, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
 def deserialize(types: Any, data: bytes | memoryview, msgtype: str) -> Any:

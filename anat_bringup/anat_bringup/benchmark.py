@@ -166,9 +166,10 @@ def tick_wall_us(seconds: float = 1.0, anat: AnatModel | None = None) -> float:
         cores.tick(k)
     ticks, start = 0, time.perf_counter()
     while (elapsed := time.perf_counter() - start) < seconds:
-        if ticks % 1000 == 999:  # back to the start of the references, the plant with them
+        k = ticks % 1000
+        if k == 0:  # from the start of the references, the plant with them
             cores.state = PlantState(cores.refs[0].q.copy(), cores.refs[0].v.copy())
-        cores.tick(ticks % 1000)
+        cores.tick(k)
         ticks += 1
     return elapsed / ticks * 1e6
 

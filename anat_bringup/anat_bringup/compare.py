@@ -36,10 +36,9 @@ import yaml
 
 from anat_bringup.bag import BagReader
 from anat_bringup.graph import CONTROLLER, NODES, PLANT, plan_graph
-from anat_bringup.metrics import stamp_ns
 from anat_bringup.simulation import run_offline, simulation_config
-from anat_control.laws import LAWS
 from anat_description.errors import AnatError
+from anat_ros_util.stamps import stamp_ns
 
 #: The laws in the table's order: the paper's, the one it sets itself against, the
 #: industrial baseline.
@@ -272,7 +271,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--timeout', type=float, default=900.0,
                         help='wall-clock limit of each graph run [s]')
     args = parser.parse_args(argv)
-    assert set(LAW_ORDER) == set(LAWS), 'LAW_ORDER must list every law'
     try:
         laws = _choose(args.laws, LAW_ORDER, 'laws')
         scenarios = [s for s in SCENARIOS

@@ -10,6 +10,7 @@ import numpy as np
 
 from anat_description.errors import AnatError
 from anat_description.model import AnatModel
+from anat_ros_util.stamps import stamp_ns
 
 #: The paper's hardware result: joint tracking errors under this bound (Section IV).
 PAPER_MAX_JOINT_ERROR = 0.075  # [rad]
@@ -139,11 +140,6 @@ def format_table(metrics: Metrics, true_state: bool = True) -> str:
         lines.append(f'true state: max |e| {joints}; workspace max '
                      f'{metrics.max_workspace_error_true_m * 1e3:.4f} mm')
     return '\n'.join(lines)
-
-
-def stamp_ns(stamp: Any) -> int:
-    """A builtin_interfaces Time or Duration (any object with sec, nanosec) in [ns]."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 class Series:

@@ -18,7 +18,6 @@ latched topics and reliable readers get them), or stays until SIGINT with ``--st
 from __future__ import annotations
 
 import argparse
-import importlib
 import signal
 import threading
 import time
@@ -29,13 +28,14 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from anat_bringup.bag import BagError, BagReader, QosSpec, run_bag_tool
+from anat_bringup.bag import BagError, BagReader, QosSpec, message_class, run_bag_tool
 from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
+from anat_ros_util.qos import keep_last_qos
 
 #: History of a replayed topic whose recorded publishers kept all (depth 0) [messages].
 KEEP_ALL_DEPTH = 10000
@@ -73,18 +73,8 @@ class Schedule:
 def replay_qos(offered: Sequence[QosSpec]) -> QoSProfile:
     """A publisher like the recorded ones: reliable and latched if the first one was."""
     spec = offered[0] if offered else QosSpec(True, False, 10)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST,
-                      depth=spec.depth if spec.depth > 0 else KEEP_ALL_DEPTH,
-                      reliability=(ReliabilityPolicy.RELIABLE if spec.reliable
-                                   else ReliabilityPolicy.BEST_EFFORT),
-                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local
-                                  else DurabilityPolicy.VOLATILE))
-
-
-def message_class(msgtype: str) -> type:
-    """'pkg/msg/Name' -> the generated Python class."""
-    package, kind, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    return keep_last_qos(spec.depth if spec.depth > 0 else KEEP_ALL_DEPTH,
+                         reliable=spec.reliable, latched=spec.transient_local)
 
 
 class BagPlayer(Node):

@@ -14,7 +14,6 @@ message and exit code 2 (nothing written) or 1 (the bag closed with what it got)
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import signal
 import sys
@@ -31,8 +30,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
-from anat_bringup.bag import STORAGES, BagError, BagWriter, QosSpec, run_bag_tool
+from anat_bringup.bag import STORAGES, BagError, BagWriter, QosSpec, message_class, run_bag_tool
 from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
+from anat_ros_util.qos import keep_last_qos
 
 #: Each subscription's queue: a whole burst of a latched history (the per-tick records
 #: keep 10000) or a few seconds of a 1 kHz stream while the writer is busy.
@@ -80,13 +80,8 @@ def matching_qos(specs: Sequence[QosSpec]) -> QoSProfile:
     writer), transient-local only if all are (so their history is received), a deep
     keep-last queue.
     """
-    reliable = all(s.reliable for s in specs)
-    latched = bool(specs) and all(s.transient_local for s in specs)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QUEUE_DEPTH,
-                      reliability=(ReliabilityPolicy.RELIABLE if reliable
-                                   else ReliabilityPolicy.BEST_EFFORT),
-                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
-                                  else DurabilityPolicy.VOLATILE))
+    return keep_last_qos(QUEUE_DEPTH, reliable=all(s.reliable for s in specs),
+                         latched=bool(specs) and all(s.transient_local for s in specs))
 
 
 class BagRecorder(Node):
@@ -120,7 +115,7 @@ class BagRecorder(Node):
             msgtype = types[0]
             specs = offered(infos)
             try:
-                cls = self._message_class(msgtype)
+                cls = message_class(msgtype)
                 self.bag.add_topic(topic, msgtype, specs)
             except (BagError, ImportError, AttributeError, ValueError) as exc:
                 self.get_logger().warning(f'{topic} [{msgtype}] not recorded: {exc}')
@@ -129,12 +124,6 @@ class BagRecorder(Node):
             self.subscribed[topic] = self.create_subscription(
                 cls, topic, self._writer_of(topic), matching_qos(specs), raw=True)
             self.get_logger().info(f'recording {topic} [{msgtype}]')
-
-    @staticmethod
-    def _message_class(msgtype: str) -> type:
-        """'pkg/msg/Name' -> the generated Python class (pkg.msg.Name)."""
-        package, kind, name = msgtype.split('/')
-        return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
     def _writer_of(self, topic: str) -> Callable[[bytes], None]:
         """The raw subscription's callback for ``topic``."""

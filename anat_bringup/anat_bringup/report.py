@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -112,23 +112,17 @@ def load_run(bag: Path) -> RunData:
         records = data.records
         controller = f"/{info.get('namespace', '').strip('/')}/anat_controller".replace(
             '//', '/')
+        adders: dict[str, Callable[[Any], object]] = {
+            'error': records.add_error, 'tool': records.add_tool, 'true': records.add_true,
+            'workspace_reference': records.add_workspace_reference,
+            'joint_reference': records.add_joint_reference, 'path': records.add_path}
         for item in reader.messages(list(by_topic)):
             key, msg = by_topic[item.topic], item.msg
-            if key == 'error':
-                records.add_error(msg)
-            elif key == 'tool':
-                records.add_tool(msg)
-            elif key == 'true':
-                records.add_true(msg)
+            if key in adders:
+                adders[key](msg)
             elif key == 'state':
                 t, q = records.joint_state(msg)
                 data.measured_q[t] = q
-            elif key == 'workspace_reference':
-                records.add_workspace_reference(msg)
-            elif key == 'joint_reference':
-                records.add_joint_reference(msg)
-            elif key == 'path':
-                records.add_path(msg)
             elif key == 'diagnostics':
                 for status in msg.status:
                     if status.name == controller and status.message:

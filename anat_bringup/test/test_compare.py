@@ -10,6 +10,7 @@ import pytest
 
 from anat_bringup.bag import BagReader
 from anat_bringup.compare import LAW_ORDER, SCENARIO_NAMES, main
+from anat_control.laws import LAWS
 
 from ros_helpers import new_domain_id
 
@@ -46,6 +47,7 @@ def test_every_cell_is_measured_and_the_table_is_the_same_twice(tmp_path):
     first, second = cells(outs[0]), cells(outs[1])
     assert first == second  # the noise's seed is fixed: the same numbers to the bit
     assert (outs[0] / 'compare.md').read_text() == (outs[1] / 'compare.md').read_text()
+    assert set(LAW_ORDER) == set(LAWS)  # the table covers every law the controller has
     assert set(first) == {(law, s) for law in LAW_ORDER for s in SCENARIO_NAMES}
     for key, cell in first.items():
         for name in NUMBERS:

@@ -26,22 +26,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from anat_control.hierarchical import HierarchicalConfig
+from anat_control.hierarchical import HierarchicalConfig, PaperGains
 
 
-class _PaperGains:
-    """A law on ``model`` with the paper's gains (or ``config``'s), checked per joint."""
-
-    def __init__(self, model: pin.Model, config: HierarchicalConfig | None = None) -> None:
-        """Keep the model, its data and the gains Kp [1/s^2], Kd [1/s] as arrays."""
-        self.model = model
-        self.data = model.createData()
-        self.config = (config or HierarchicalConfig()).for_joints(model.nv)
-        self.kp = np.asarray(self.config.kp, dtype=float)
-        self.kd = np.asarray(self.config.kd, dtype=float)
-
-
-class ComputedTorqueLaw(_PaperGains):
+class ComputedTorqueLaw(PaperGains):
     """Full-model feedback linearization: one RNEA at the measured (q, v)."""
 
     name = 'computed_torque'
@@ -65,7 +53,7 @@ class ComputedTorqueLaw(_PaperGains):
         return pin.rnea(self.model, self.data, q, v, u) + self.friction * v
 
 
-class PdGravityLaw(_PaperGains):
+class PdGravityLaw(PaperGains):
     """Joint PD with gravity compensation; gains scaled by the inertia at mid-range."""
 
     name = 'pd_gravity'

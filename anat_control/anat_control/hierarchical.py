@@ -69,7 +69,19 @@ def _diagonal(matrix: np.ndarray) -> np.ndarray:
                                            strides=(step,), writeable=True)
 
 
-class HierarchicalLaw:
+class PaperGains:
+    """A law on ``model`` with the paper's gains (or ``config``'s), checked per joint."""
+
+    def __init__(self, model: pin.Model, config: HierarchicalConfig | None = None) -> None:
+        """Keep the model, its data and the gains Kp [1/s^2], Kd [1/s] as arrays."""
+        self.model = model
+        self.data = model.createData()
+        self.config = (config or HierarchicalConfig()).for_joints(model.nv)
+        self.kp = np.asarray(self.config.kp, dtype=float)
+        self.kd = np.asarray(self.config.kd, dtype=float)
+
+
+class HierarchicalLaw(PaperGains):
     """Eq. (18) for every active joint of ``model``, from joint n down to joint 1.
 
     The hybrid points of eqs. (15)-(17) live in preallocated column-major buffers (one
@@ -83,11 +95,7 @@ class HierarchicalLaw:
 
     def __init__(self, model: pin.Model, config: HierarchicalConfig | None = None) -> None:
         """Keep the model, the gains, the friction F = model.damping and the buffers."""
-        self.model = model
-        self.data = model.createData()
-        self.config = (config or HierarchicalConfig()).for_joints(model.nv)
-        self.kp = np.asarray(self.config.kp, dtype=float)
-        self.kd = np.asarray(self.config.kd, dtype=float)
+        super().__init__(model, config)
         self.friction = np.asarray(model.damping, dtype=float)  # F_i, eq. (1)
         n = int(model.nv)
         self._pool = pin.ModelPool(model, 1)

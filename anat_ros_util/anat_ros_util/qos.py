@@ -9,12 +9,19 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
-def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
-    """A RELIABLE keep-last profile; ``latched`` keeps the history for late joiners."""
+def keep_last_qos(depth: int, *, reliable: bool = True, latched: bool = False
+                  ) -> QoSProfile:
+    """A keep-last profile, RELIABLE or BEST_EFFORT; ``latched``: transient-local."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE,
+                      reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                   else ReliabilityPolicy.BEST_EFFORT),
                       durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
                                   else DurabilityPolicy.VOLATILE))
+
+
+def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
+    """A RELIABLE keep-last profile; ``latched`` keeps the history for late joiners."""
+    return keep_last_qos(depth, latched=latched)
 
 
 #: High-rate state and commands (joint_states, effort_command): only the newest sample

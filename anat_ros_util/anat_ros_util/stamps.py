@@ -14,6 +14,11 @@ from typing import Any
 NS_PER_S = 1_000_000_000
 
 
+def stamp_ns(stamp: Any) -> int:
+    """A builtin_interfaces Time or Duration (any object with sec, nanosec) in [ns]."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
 def set_stamp(stamp: Any, t_ns: int) -> None:
     """Write ``t_ns`` [ns] into a builtin_interfaces/Time ``stamp`` (sec, nanosec)."""
     stamp.sec, stamp.nanosec = divmod(int(t_ns), NS_PER_S)
