@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PACKAGES := anat_description anat_ros_util anat_trajectory anat_hw_bridge anat_control anat_bringup
 OUT ?= out
 
-.PHONY: help setup run offline test lint bench urdf params clean
+.PHONY: help setup run offline test lint bench urdf params clean toolchain firmware
 
 help:  ## list the targets
 	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-7s %s\n", $$1, $$2}'
@@ -25,8 +25,21 @@ run: setup  ## the simulated rectangle experiment: four ROS 2 nodes, lockstep, 2
 offline: setup  ## the same experiment without ROS (cores only), 2 laps
 	$(VENV)/bin/anat_offline_sim --laps 2 --json $(OUT)/offline_metrics.json
 
-test: setup  ## the whole test suite
+test: setup firmware  ## the whole test suite (the firmware's tests run it under simavr)
 	$(PY) -m pytest
+
+# The AVR toolchain and simavr (Debian packages; installed with apt-get as root, or sudo).
+AVR_PACKAGES := gcc-avr avr-libc binutils-avr libsimavr-dev
+toolchain:  ## install gcc-avr, avr-libc and libsimavr-dev if missing (Debian, root or sudo)
+	@if command -v avr-gcc >/dev/null && [ -f /usr/include/simavr/sim_avr.h ] \
+		&& [ -f /usr/lib/avr/include/avr/io.h ]; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ]; then SUDO=; elif command -v sudo >/dev/null; then SUDO=sudo; \
+	else echo "make toolchain: need root or sudo to apt-get install $(AVR_PACKAGES)" >&2; exit 1; fi; \
+	command -v apt-get >/dev/null || { echo "make toolchain: no apt-get here: install $(AVR_PACKAGES) by hand" >&2; exit 1; }; \
+	$$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $(AVR_PACKAGES) >/dev/null
+
+firmware: toolchain  ## build the ATmega16 firmwares and the simavr harness into firmware/build
+	$(MAKE) -C firmware
 
 lint: setup  ## ruff and mypy
 	$(VENV)/bin/ruff check .
@@ -41,5 +54,5 @@ urdf: setup  ## regenerate the shipped URDF from anat_description/parameters.py
 params: setup  ## regenerate the nodes' config YAMLs and README tables from their specs
 	$(PY) -m anat_bringup.param_docs
 
-clean:  ## remove the venv, colcon folders and run outputs
-	rm -rf $(VENV) build install log $(OUT)
+clean:  ## remove the venv, colcon folders, run outputs and the firmware build
+	rm -rf $(VENV) build install log $(OUT) firmware/build

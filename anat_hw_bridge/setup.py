@@ -25,6 +25,7 @@ setup(
             'anat_mock_plant = anat_hw_bridge.mock_plant_node:main',
             'anat_serial_bridge = anat_hw_bridge.serial_bridge_node:main',
             'anat_mcu_emulator = anat_hw_bridge.mcu_emulator:cli',
+            'anat_firmware_sim = anat_hw_bridge.firmware_sim:cli',
         ],
     },
 )

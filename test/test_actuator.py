@@ -23,29 +23,36 @@ def test_the_ideal_chain_is_exact(anat):
     assert np.array_equal(torque, tau)
 
 
-def test_back_emf_is_compensated_so_the_torque_is_the_commanded_one_within_a_pwm_step(chain):
-    """At rest and at speed, the torque is the command to one duty step's worth."""
+def test_the_bridge_regulates_the_commanded_current_to_a_pwm_step(chain):
+    """At rest and at speed, the torque is the command to half a PWM step's worth.
+
+    The current-regulating bridge takes up the back-EMF: the velocity does not enter.
+    """
     tau = np.array([63.0, 10.0, -5.0, 2.0, 1.0])
-    step = chain.supply / chain.levels / chain.resistance * chain.k_t * chain.gear
+    step = chain.current_limit / chain.levels * chain.k_t * chain.gear
     for v in (np.zeros(5), np.array([0.3, 1.5, -1.5, 1.0, -1.0])):
         torque, current = chain.torque(tau, v)
         assert np.all(np.abs(torque - tau) <= 0.5 * step + 1e-12), (v, torque - tau)
         np.testing.assert_allclose(current, torque / (chain.k_t * chain.gear))
+    # A module's step: 10 A / 4000 through 5 N.m/A, 12.5 mN.m.
+    assert step[1] == pytest.approx(0.0125)
 
 
 def test_the_supply_and_the_current_limit_bound_the_torque(chain):
-    """Full effort at full speed: the duty saturates, the back-EMF takes its share.
+    """Full effort at full speed: the supply cannot push the current against the back-EMF.
 
-    250 N on the carriage at 0.5 m/s needs 25 V of a 24 V supply: it gets (24 V - 15.7 V)
-    / 1.2 ohm = 6.9 A, 217 N. At rest the driver's 10 A limit caps it at 314 N.
+    250 N on the carriage at 0.5 m/s asks for 7.96 A, which needs 25 V of a 24 V supply:
+    it gets (24 V - 15.7 V) / 1.2 ohm = 6.9 A, 217 N. A duty of 1 asks for the driver's
+    10 A: 314 N at rest.
     """
     tau = np.array([250.0, 20.0, 15.0, 10.0, 5.0])
     fast = np.array([0.5, 0.0, 0.0, 0.0, 0.0])
-    assert chain.duty(tau, fast)[0] == 1.0
-    torque, _ = chain.torque(tau, fast)
     k = CARRIAGE.torque_constant * CARRIAGE.gear
+    assert chain.duty(tau, fast)[0] == pytest.approx(round(250.0 / k / 10.0 * 4000) / 4000)
+    torque, _ = chain.torque(tau, fast)
     assert torque[0] == pytest.approx(k * (24.0 - k * 0.5) / 1.2) and torque[0] < 250.0
     huge, _ = chain.torque(np.array([1000.0, 0.0, 0.0, 0.0, 0.0]), np.zeros(5))
+    assert chain.duty(np.array([1000.0, 0, 0, 0, 0]), np.zeros(5))[0] == 1.0
     assert huge[0] == pytest.approx(10.0 * CARRIAGE.torque_constant * CARRIAGE.gear)
 
 

@@ -11,14 +11,10 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
-import pinocchio as pin
 import serial
+from mcu_endpoints import ANAT, gravity, joint1, torque_counts
 
-from anat_description.model import load_model
 from anat_hw_bridge import protocol as p
-
-ANAT = load_model()
 
 
 @contextmanager
@@ -79,22 +75,6 @@ class Host:
         assert ident, 'no IDENT'
         self.pending = got[got.index(ident[0]) + 1:]
         return ident[0]
-
-
-def torque_counts(ident: p.Ident, tau: np.ndarray) -> tuple[int, ...]:
-    """``tau`` [N, N.m] in the fixed point IDENT announces."""
-    return tuple(int(round(t / (j.torque_lsb * 1e-6)))
-                 for t, j in zip(tau, ident.joints, strict=True))
-
-
-def gravity(q: np.ndarray) -> np.ndarray:
-    """The model's gravity torque at ``q`` [N, N.m]."""
-    return pin.computeGeneralizedGravity(ANAT.model, ANAT.model.createData(), q).copy()
-
-
-def joint1(state: p.State, ident: p.Ident) -> float:
-    """Joint 1 [m] from its encoder count."""
-    return state.joints[0].count / ident.joints[0].counts_per_unit
 
 
 def test_lockstep_one_tick_per_command_over_a_pty(tmp_path):

@@ -41,6 +41,7 @@ from anat_bringup.graph import (
     MODES,
     PLANT,
     PLANTS,
+    SIMULATED_MCUS,
     GraphPlan,
     plan_graph,
     process_groups,
@@ -323,7 +324,8 @@ def run(args: argparse.Namespace) -> int:
     plan = plan_graph(args.mode, rate=args.rate, laps=args.laps, namespace=args.namespace,
                       params_file=args.params,
                       recorders=1 + int(bagging) + args.wait_for_listeners,
-                      plant=args.plant, port=str(link) if args.plant == 'emulator' else None)
+                      plant=args.plant,
+                      port=str(link) if args.plant in SIMULATED_MCUS else None)
     domain, picked = choose_domain_id(args.domain_id, dict(os.environ))
     if picked:
         print(f'anat_experiment: no ROS_DOMAIN_ID set; the run uses the isolated domain '
@@ -364,6 +366,8 @@ def run(args: argparse.Namespace) -> int:
             groups = tuple(group for group in groups if group.runs_loop)
         if plan.plant == 'emulator':
             failure = _start_emulator(processes, plan, link, args.actuators)
+        elif plan.plant == 'firmware':
+            failure = _start_firmware(processes, plan, link)
         # 'auto' pins a loop that is one process; the plant and the controller in two
         # processes on one core would wait on each other's middleware threads.
         one_loop = sum(group.runs_loop for group in groups) == 1
@@ -484,20 +488,39 @@ def _start_emulator(processes: Processes, plan: GraphPlan, link: Path,
     Its own process, as the microcontroller is a chip of its own; its period is the
     control rate's, its robot starts where the mock plant would.
     """
-    link.unlink(missing_ok=True)
     options = ['--mode', plan.mode, '--link', str(link), '--period-us',
                str(int(round(1e6 / plan.rate))), '--initial-positions',
                *(repr(q) for q in plan.q_start)]
     if actuators == 'ideal':
         options.append('--ideal')
-    processes.start('anat_mcu_emulator', 'anat_hw_bridge.mcu_emulator', None, options)
+    return _start_mcu(processes, 'anat_mcu_emulator', 'anat_hw_bridge.mcu_emulator', options,
+                      link)
+
+
+def _start_firmware(processes: Processes, plan: GraphPlan, link: Path) -> str | None:
+    """Start ``anat_firmware_sim`` (the C firmware under simavr) on a pty at ``link``.
+
+    Its robot starts where the mock plant would; its actuators are the realistic chain.
+    """
+    options = ['--mode', plan.mode, '--link', str(link), '--trace',
+               str(link.parent / 'firmware_trace.csv'), '--initial-positions',
+               *(repr(q) for q in plan.q_start)]
+    return _start_mcu(processes, 'anat_firmware_sim', 'anat_hw_bridge.firmware_sim', options,
+                      link)
+
+
+def _start_mcu(processes: Processes, name: str, module: str, options: list[str],
+               link: Path) -> str | None:
+    """Start a simulated microcontroller; wait for its pty at ``link`` (30 s)."""
+    link.unlink(missing_ok=True)
+    processes.start(name, module, None, options)
     deadline = time.monotonic() + 30.0
     while not link.exists():
         failure = _death(processes)
         if failure is not None:
             return failure
         if time.monotonic() > deadline:
-            return f'the emulator did not open its pty at {link} within 30 s'
+            return f'{name} did not open its pty at {link} within 30 s'
         time.sleep(0.05)
     return None
 
@@ -645,8 +668,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--plant', default='mock',
                         help=f'the robot side of the loop: {PLANTS[0]!r} (the mock plant, '
                         f'default), {PLANTS[1]!r} (the bridge and the emulated '
-                        'microcontroller on a pty), or a serial port / pyserial URL (the '
-                        'bridge and a real microcontroller)')
+                        f'microcontroller on a pty), {PLANTS[2]!r} (the bridge and the C '
+                        'firmware under simavr on a pty, 1 kHz), or a serial port / pyserial '
+                        'URL (the bridge and a real microcontroller)')
     parser.add_argument('--actuators', default='realistic', choices=('realistic', 'ideal'),
                         help="the emulator's actuator chain: 'realistic' (PWM, motor, current "
                         "sensor; default) or 'ideal' (exact, to compare with the mock)")

@@ -75,8 +75,13 @@ BRIDGE = SERIAL_BRIDGE.name
 #: Every node the graph can hold: a robot is the mock plant or the bridge.
 ALL_NODES: tuple[GraphNode, ...] = (*NODES, SERIAL_BRIDGE)
 #: What drives the robot side of the loop (``--plant``): the mock plant, the bridge in
-#: front of the emulated microcontroller, or (any other value) the bridge on that port.
-PLANTS = ('mock', 'emulator')
+#: front of the emulated microcontroller, the bridge in front of the C firmware under
+#: simavr, or (any other value) the bridge on that port.
+PLANTS = ('mock', 'emulator', 'firmware')
+#: Plants this command starts itself, on a pty (the bridge opens it).
+SIMULATED_MCUS = ('emulator', 'firmware')
+#: [Hz] the C firmware's control rate (its period is compiled in: drive_table.h).
+FIRMWARE_RATE = 1000.0
 
 
 def graph_nodes(plant: str = 'mock') -> tuple[GraphNode, ...]:
@@ -264,9 +269,9 @@ def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int |
     trajectory laps), else the nodes' defaults. ``recorders`` is the number of
     listeners besides the IK that the trajectory waits for before its timeline starts;
     ``extra`` maps node names to parameters that override the file's (command options).
-    ``plant``: 'mock', or the bridge on ``port`` ('emulator': the emulator's pty; any
-    other value is the port itself). Raises ConfigError (or UnreachableTarget) with the
-    reason.
+    ``plant``: 'mock', or the bridge on ``port`` ('emulator', 'firmware': the
+    simulated microcontroller's pty; any other value is the port itself). Raises
+    ConfigError (or UnreachableTarget) with the reason.
     """
     if mode not in MODES:
         raise ConfigError(f'mode {mode!r} must be one of {list(MODES)}')
@@ -288,8 +293,11 @@ def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int |
         TRAJECTORY: {'laps': laps, 'rate': rate, 'use_sim_time': sim_time,
                      'wait_for_subscribers': 1 + recorders},
     }
+    if plant == 'firmware' and rate != FIRMWARE_RATE:
+        raise ConfigError(f'rate = {rate:g} Hz: the firmware ticks at {FIRMWARE_RATE:g} Hz '
+                          '(its period is compiled in: firmware/common/drive_table.h)')
     if plant != 'mock':
-        if mode == 'lockstep' or plant == 'emulator':
+        if mode == 'lockstep' or plant in SIMULATED_MCUS:
             if abs(1e6 / rate - round(1e6 / rate)) > 1e-6:
                 raise ConfigError(f'rate = {rate:g} Hz: the MCU period 1e6 / rate must be a '
                                   'whole number of microseconds')

@@ -185,9 +185,10 @@ def test_lockstep_through_the_pty_tracks_as_the_mock_plant_does(tmp_path):
     controller -> bridge -> pty -> emulator -> pty -> bridge, every tick. With the ideal
     actuator chain the wire's fixed point (1 uN.m torques; encoder counts; 8 counts/s
     velocities) is the only difference from the mock plant: the max joint errors agree
-    within 1e-4 rad (measured: 1e-5). With the realistic chain (PWM of 800 levels,
-    back-EMF, current sensor) it tracks within the paper's 0.075 rad (measured: 0.058 on
-    joint 5, whose drive's PWM step is 0.125 N.m).
+    within 1e-4 rad (measured: 1e-5). With the realistic chain (a 4000-level PWM as the
+    current-regulating bridge's reference, the supply's headroom against the back-EMF,
+    the current sensor) it tracks within the paper's 0.075 rad (measured: 0.039 on joint
+    5, whose drive's step is 12.5 mN.m).
     """
     domain = new_domain_id()
     mock_run, mock = experiment(tmp_path / 'mock', domain, '--mode', 'lockstep')

@@ -6,14 +6,23 @@ numbers; every one below is an assumption (a 24 V supply, a small brushed DC mot
 100:1 gear on the modules, a 10 mm lead screw on the carriage, a 1024-line encoder read
 x4, a 10-bit ADC), kept here in one place for the emulated microcontroller.
 
-The firmware's side (:meth:`Actuator.duty`): the commanded joint torque tau -> motor
-current i = tau / (k_t G) -> voltage V = R i + k_e w_m, with w_m = G q_dot from the
-encoder (back-EMF compensation) -> duty V / V_s, clamped to [-1, 1] and quantized to the
-timer's resolution. The drive's side (:meth:`Actuator.torque`): the H-bridge applies
-duty V_s, the current is i = (duty V_s - k_e w_m) / R (the electrical time constant
-L / R, well under a control period, is neglected), limited to the driver's current
-limit, and the joint torque is k_t G i. With ``ideal`` the chain is exact: the torque
-applied is the torque commanded. Pure (no rclpy, no clock).
+The drive is a current-regulating H-bridge (as an LMD18245, or a DRV8874 in current
+regulation): the microcontroller's PWM, RC-filtered, is the bridge's current reference,
+and its chopper holds that current whatever the back-EMF, as long as the supply allows.
+A voltage-mode bridge with the back-EMF compensated from the encoder cannot be a torque
+source on these gears: the motor's electrical damping (k_t G)^2 / R is 21 N.m.s/rad on a
+module, so one encoder count a millisecond of velocity error (15 mrad/s) is 0.3 N.m, 60
+times what the lightest module needs; the C firmware under simavr, whose plant sees the
+true velocity, tracked joints 3-5 0.25 rad off that way (the emulator had hidden it by
+feeding the bridge the encoder's velocity).
+
+The firmware's side (:meth:`Actuator.duty`): the commanded joint torque tau -> current
+reference i = tau / (k_t G) -> duty i / i_max, clamped to [-1, 1] and quantized to the
+timer's resolution (12 bits at 4 kHz). The drive's side (:meth:`Actuator.drive`): the
+current is the reference, clamped to what the supply can push against the back-EMF,
+|R i + k_e G q_dot| <= V_s (the electrical time constant L / R, well under a control
+period, is neglected), and the joint torque is k_t G i. With ``ideal`` the chain is
+exact: the torque applied is the torque commanded. Pure (no rclpy, no clock).
 """
 
 from __future__ import annotations
@@ -38,8 +47,8 @@ class MotorDrive:
     resistance: float = 1.2  # [ohm] R of the winding
     torque_constant: float = 0.05  # [N.m/A] k_t, also the back-EMF constant k_e [V.s/rad]
     gear: float = 100.0  # [motor rad per joint rad, or per m]
-    current_limit: float = 10.0  # [A] the driver's limit
-    pwm_levels: int = 800  # Timer1 TOP + 1: 20 kHz PWM from 16 MHz
+    current_limit: float = 10.0  # [A] the driver's limit: a duty of 1 asks for it
+    pwm_levels: int = 4000  # Timer1 TOP + 1: 4 kHz PWM from 16 MHz, 12 bits
     adc_bits: int = 10  # the current sensor's ADC
     current_noise: float = 0.02  # [A] standard deviation of the current reading
     encoder_counts: int = 4096  # counts per motor revolution (1024 lines, x4)
@@ -85,24 +94,45 @@ class Actuator:
         self.counts_per_unit = np.array([d.counts_per_unit for d in drives])
 
     def duty(self, tau: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The firmware: the duty cycle in [-1, 1] for torque ``tau`` at velocity ``v``.
+        """The firmware: the duty cycle in [-1, 1] that asks the bridge for torque ``tau``.
 
-        ``tau`` [N, N.m] per joint, ``v`` [m/s, rad/s] the encoder's joint velocity.
-        Quantized to 1 / pwm_levels.
+        ``tau`` [N, N.m] per joint: the current reference tau / (k_t G) over the driver's
+        current limit, quantized to 1 / pwm_levels. (``v`` [m/s, rad/s] is not needed: the
+        bridge's chopper takes up the back-EMF.)
         """
-        current = tau / (self.k_t * self.gear)
-        voltage = self.resistance * current + self.k_t * self.gear * v
-        duty = np.clip(voltage / self.supply, -1.0, 1.0)
+        current = np.asarray(tau, dtype=float) / (self.k_t * self.gear)
+        duty = np.clip(current / self.current_limit, -1.0, 1.0)
         return np.round(duty * self.levels) / self.levels
 
     def torque(self, tau: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The drive: (joint torque [N, N.m], motor current [A]) for command ``tau`` at ``v``."""
         if self.ideal:
             return np.array(tau, dtype=float), tau / (self.k_t * self.gear)
-        back_emf = self.k_t * self.gear * v
-        current = np.clip((self.duty(tau, v) * self.supply - back_emf) / self.resistance,
-                          -self.current_limit, self.current_limit)
+        return self.drive(self.duty(tau, v), v)
+
+    def drive(self, duty: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The current-regulating H-bridge and the motor: (torque [N, N.m], current [A]).
+
+        ``duty`` in [-1, 1] per joint (the microcontroller's PWM) sets the current
+        reference, duty x the current limit; the bridge's chopper holds it while the
+        supply allows, |R i + k_e G v| <= V_s, with ``v`` [m/s, rad/s] the joint's true
+        velocity (its back-EMF).
+        """
+        reference = np.asarray(duty, dtype=float) * self.current_limit
+        back_emf = self.k_t * self.gear * np.asarray(v, dtype=float)
+        current = np.clip(reference, (-self.supply - back_emf) / self.resistance,
+                          (self.supply - back_emf) / self.resistance)
         return self.k_t * self.gear * current, current
+
+    def adc_counts(self, current: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+        """The current sensor's 10-bit ADC count: 2.5 V at 0 A, +/- the limit over 0..5 V.
+
+        Silicon's conversion, floor(V 1024 / V_ref); with ``rng`` the reading's noise.
+        """
+        noisy = (current if rng is None
+                 else current + rng.normal(0.0, 1.0, current.shape) * self.noise)
+        full = np.array([1 << d.adc_bits for d in self.drives])
+        return np.clip(np.floor(full / 2 + noisy / self.current_lsb), 0, full - 1).astype(int)
 
     def current_reading(self, current: np.ndarray, rng: np.random.Generator | None
                         ) -> np.ndarray:

@@ -120,10 +120,12 @@ class Mcu:
         self.command_seq = 0
         self.tau_applied = np.zeros(self.n)  # [N, N.m] what the drive applied last tick
         self.current = np.zeros(self.n)  # [A]
+        self.current_measured = np.zeros(self.n)  # [A] the sensor's reading of the tick
         self.count = self.actuator.counts(state.q)
         self.count_rate = self.state.v * self.actuator.counts_per_unit  # [counts/s]
         self.holding = False
         self.new_command = False  # whether the last receive() brought a COMMAND
+        self.greeted = False  # ... or a HELLO it answered with IDENT
         self.polled = False  # ... or a HEARTBEAT
         self.outbox: list[bytes] = []
 
@@ -134,7 +136,7 @@ class Mcu:
         A COMMAND is not applied here: it takes effect at the next :meth:`tick`;
         :attr:`new_command` says whether one arrived (lockstep ticks on it).
         """
-        self.new_command = self.polled = False
+        self.new_command = self.polled = self.greeted = False
         frames = self.decoder.feed(data)
         for reason, seq, kind in self.decoder.refusals:
             self._send(p.Nak(reason, seq, kind))
@@ -149,7 +151,7 @@ class Mcu:
             if msg.version != p.PROTOCOL_VERSION:
                 self._send(p.Nak(p.NAK_VERSION, seq, p.HELLO))
                 return
-            self.ready = True
+            self.ready = self.greeted = True
             self.decoder.n = self.n
             self._send(p.Ident(p.PROTOCOL_VERSION, self.config.firmware_id,
                                self.config.period_us, self.scaling))
@@ -199,7 +201,7 @@ class Mcu:
         if self.enabled:
             self.holding = False
             tau = self.tau_command
-            applied, self.current = self.actuator.torque(tau, v_enc)
+            applied, self.current = self.actuator.torque(tau, self.state.v)
             self.state = self.plant.step(self.state, self.plant.saturate(applied),
                                          self.period_s)
             self.tau_applied = applied
@@ -213,17 +215,22 @@ class Mcu:
             self.count_rate = self.state.v * self.actuator.counts_per_unit
         else:  # the firmware differences its counts over the period
             self.count_rate = (self.count - previous) / self.period_s
+        self.current_measured = self._current_reading()  # once a tick, as the ADC samples
         self.outbox.append(self.state_frame())
         out, self.outbox = self.outbox, []
         return out
 
     def state_frame(self) -> bytes:
-        """The STATE of the last tick (sent by each tick; lockstep also on request)."""
+        """The STATE of the last tick (sent by each tick; lockstep also on request).
+
+        Asked again (a HEARTBEAT in lockstep), it carries the same readings: the sensors
+        are sampled once a tick, as the firmware's are.
+        """
         cfg = self.config
         readings = tuple(p.JointReading(int(c), _i16(v / cfg.velocity_lsb),
                                         _i16(i / (cfg.current_lsb * 1e-6)))
                          for c, v, i in zip(self.count, self.count_rate,
-                                            self._current_reading(), strict=True))
+                                            self.current_measured, strict=True))
         status = ((p.ST_ENABLED if self.enabled else 0) | (p.ST_ESTOP if self.estop else 0)
                   | (p.ST_WATCHDOG if self.watchdog else 0)
                   | (p.ST_FAULT if self.faults else 0))
@@ -252,7 +259,7 @@ class Mcu:
             self.current = np.zeros(self.n)
             return
         if reaction == 'zero':
-            applied, self.current = self.actuator.torque(np.zeros(self.n), v_enc)
+            applied, self.current = self.actuator.torque(np.zeros(self.n), self.state.v)
             self.state = self.plant.step(self.state, self.plant.saturate(applied),
                                          self.period_s)
             self.tau_applied = applied
@@ -275,7 +282,8 @@ class Mcu:
                 v_enc = (self.state.v if self.actuator.ideal
                          else (count - last) / (h * per_unit))
                 last = count
-            applied, self.current = self.actuator.torque(self.hold.torque(q_enc, v_enc), v_enc)
+            applied, self.current = self.actuator.torque(self.hold.torque(q_enc, v_enc),
+                                                         self.state.v)
             self.state = self.plant.step(self.state, self.plant.saturate(applied), h)
         self.tau_applied = applied
 

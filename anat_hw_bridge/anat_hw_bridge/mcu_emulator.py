@@ -10,7 +10,7 @@ opens it with pyserial, the bridge node first, talks to it as to the real board.
   tick's STATE is written when the UART, paced at ``--baud`` (10 bits a byte), has
   room for it, and dropped (counted) when it has not, so the wire limit is real.
 - ``--mode lockstep``: one tick per COMMAND frame, as fast as the host answers; the
-  STATE of the start is sent after the handshake, and again on a HEARTBEAT.
+  STATE of the present tick is sent after each handshake, and again on a HEARTBEAT.
 
 It is a process of its own, as the microcontroller is a chip of its own. SIGINT and
 SIGTERM end it; the link is removed.
@@ -118,7 +118,6 @@ def run(mcu: Mcu, writer: PacedWriter, mode: str, stop: list[bool]) -> None:
     period = mcu.config.period_us * 1e-6
     master = writer.fd
     next_tick = time.monotonic() + period
-    greeted = False
     while not stop[0]:
         wake = min(next_tick, writer.wake_at())
         timeout = max(0.0, wake - time.monotonic()) if mode == 'realtime' else 0.1
@@ -137,8 +136,7 @@ def run(mcu: Mcu, writer: PacedWriter, mode: str, stop: list[bool]) -> None:
             answers = mcu.receive(data)
             writer.write(answers, now, droppable=False)
             if mode == 'lockstep':
-                if mcu.ready and not greeted:
-                    greeted = True
+                if mcu.greeted:  # each handshake: the STATE of now, as the firmware's
                     writer.write([mcu.state_frame()], now, droppable=False)
                 if mcu.new_command:
                     writer.write(mcu.tick(), now, droppable=False)

@@ -1,0 +1,207 @@
+"""``anat_firmware_sim``: the ANAT's C firmware under simavr, with the robot behind it.
+
+It starts the simavr harness (``firmware/build/anat_simavr``: the hub and one joint
+ATmega16 per joint, cycle for cycle, the hub's UART on a pty) and serves it the physics
+over two pipes: each step of ``--step-us`` the harness sends every joint's PWM duty
+(averaged over the step from the timer registers and the DIR pin) and gets back the
+encoder count and the current sensor's ADC count at the step's end, from the same plant
+core and actuator model the emulator uses (:class:`FirmwarePlant`). The bridge node
+opens the pty (its path is printed and linked at ``--link``) as it opens a real board's
+serial port.
+
+    anat_firmware_sim [--link PATH] [--mode lockstep|realtime] [--initial-positions Q..]
+                      [--step-us US] [--seed S] [--trace FILE] [--firmware-dir DIR]
+
+``--mode lockstep``: the harness runs until the hub has sent a STATE and waits for the
+host's next frame (deterministic: the same run gives the same bytes); ``realtime``:
+paced to the wall clock. SIGINT and SIGTERM end it; the harness prints its figures
+(``anat_simavr: {json}``: cycles, each core's load, the lag) and the link is removed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from anat_description.errors import AnatError, ConfigError
+from anat_description.model import AnatModel, load_model
+from anat_hw_bridge.actuator import Actuator, anat_drives
+from anat_hw_bridge.plant import Plant, PlantState
+
+MODES = ('lockstep', 'realtime')
+#: The harness's and the firmwares' files in a firmware build folder.
+BUILD_FILES = ('anat_simavr', 'hub.elf', 'joint.elf')
+
+
+class FirmwarePlant:
+    """The robot behind the simulated drives: duty cycles in, encoders and ADC out.
+
+    Per step: the drive's torque from each joint's duty at the true velocity (the
+    H-bridge and the motor, :meth:`Actuator.drive`), one plant step, then the encoder
+    counts and the current sensor's ADC counts (seeded noise with ``rng``). Pure (no
+    clock, no process).
+    """
+
+    def __init__(self, anat: AnatModel, plant: Plant, state: PlantState,
+                 rng: np.random.Generator | None = None) -> None:
+        """The robot at ``state``, at rest, no current."""
+        self.anat, self.plant, self.state, self.rng = anat, plant, state, rng
+        self.actuator = Actuator(anat_drives(anat.prismatic()))
+        self.current = np.zeros(anat.nq)  # [A]
+        self.torque = np.zeros(anat.nq)  # [N, N.m] the drives' last
+
+    def readings(self) -> tuple[np.ndarray, np.ndarray]:
+        """(encoder counts, ADC counts) of the present state, as integers."""
+        counts = self.actuator.counts(self.state.q).astype(np.int64)
+        return counts, self.actuator.adc_counts(self.current, self.rng)
+
+    def step(self, duty: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Hold each joint's ``duty`` in [-1, 1] for ``dt`` [s]; the readings after it."""
+        duty = np.clip(np.nan_to_num(np.asarray(duty, dtype=float)), -1.0, 1.0)
+        self.torque, self.current = self.actuator.drive(duty, self.state.v)
+        self.state = self.plant.step(self.state, self.plant.saturate(self.torque), dt)
+        return self.readings()
+
+
+def repository_firmware() -> Path | None:
+    """``firmware/build`` of the source tree this package runs from, if there is one."""
+    for parent in Path(__file__).resolve().parents:
+        if (parent / 'firmware' / 'Makefile').is_file():
+            return parent / 'firmware' / 'build'
+    return None
+
+
+def firmware_dir(given: str | None) -> Path:
+    """The build folder to use; ConfigError saying how to build it when it is missing."""
+    folder = Path(given) if given else (Path(os.environ['ANAT_FIRMWARE_DIR'])
+                                        if os.environ.get('ANAT_FIRMWARE_DIR')
+                                        else repository_firmware())
+    if folder is None:
+        raise ConfigError('no firmware build folder: pass --firmware-dir (make -C firmware '
+                          'builds it) or set ANAT_FIRMWARE_DIR')
+    missing = [name for name in BUILD_FILES if not (folder / name).is_file()]
+    if missing:
+        raise ConfigError(f'{folder} lacks {missing}: run `make -C {folder.parent}` (it needs '
+                          'gcc-avr, avr-libc and libsimavr-dev)')
+    return folder
+
+
+def symbol_address(elf: Path, name: str) -> int:
+    """The SRAM address of ``name`` in ``elf`` (avr-nm), as simavr's data space has it."""
+    nm = shutil.which('avr-nm')
+    if nm is None:
+        raise ConfigError('avr-nm not found: install gcc-avr (binutils-avr)')
+    out = subprocess.run([nm, str(elf)], check=True, capture_output=True, text=True).stdout
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == name:
+            return int(parts[0], 16) & 0xFFFF
+    raise ConfigError(f'{elf} has no symbol {name}')
+
+
+def serve(plant: FirmwarePlant, from_harness: int, to_harness: int, dt: float) -> int:
+    """Answer the harness's steps until it closes its pipe; the number of steps."""
+    n = plant.anat.nq
+    request = struct.Struct(f'<Q{n}d')
+    answer = struct.Struct('<' + 'iH' * n)
+
+    def send(counts: np.ndarray, adc: np.ndarray) -> None:
+        values = [int(v) for pair in zip(counts, adc, strict=True) for v in pair]
+        os.write(to_harness, answer.pack(*values))
+
+    send(*plant.readings())
+    steps = 0
+    buffer = b''
+    while True:
+        while len(buffer) < request.size:
+            chunk = os.read(from_harness, 4096)
+            if not chunk:
+                return steps
+            buffer += chunk
+        _, *duty = request.unpack_from(buffer)
+        buffer = buffer[request.size:]
+        try:
+            send(*plant.step(np.array(duty), dt))
+        except BrokenPipeError:
+            return steps
+        steps += 1
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Parse the options, start the harness, serve it the physics."""
+    parser = argparse.ArgumentParser(prog='anat_firmware_sim',
+                                     description=__doc__.split('\n\n')[0])
+    parser.add_argument('--mode', choices=MODES, default='lockstep')
+    parser.add_argument('--link', help='also reach the pty at this path (a symlink)')
+    parser.add_argument('--initial-positions', type=float, nargs='+',
+                        help='joint positions at power-up [m, rad] (default mid-range)')
+    parser.add_argument('--step-us', type=int, default=250,
+                        help='physics step [us]: the duty averaged, the encoders replayed')
+    parser.add_argument('--seed', type=int, default=0, help='of the current sensor noise')
+    parser.add_argument('--trace', help='CSV, one row per step (the tests read it)')
+    parser.add_argument('--firmware-dir', help='the firmware build (default: the source '
+                        "tree's firmware/build, or ANAT_FIRMWARE_DIR)")
+    options = parser.parse_args(args)
+    try:
+        folder = firmware_dir(options.firmware_dir)
+        anat = load_model()
+        q0 = (anat.neutral() if options.initial_positions is None
+              else np.asarray(options.initial_positions, dtype=float))
+        if q0.shape != (anat.nq,) or not np.all(np.isfinite(q0)):
+            raise ConfigError(f'--initial-positions needs {anat.nq} finite values')
+        if not 10 <= options.step_us <= 1000:
+            raise ConfigError(f'--step-us = {options.step_us} must be in [10, 1000]')
+        count_addr = symbol_address(folder / 'joint.elf', 'enc_count')
+        status_addr = symbol_address(folder / 'joint.elf', 'status')
+    except (AnatError, subprocess.CalledProcessError) as exc:
+        print(f'anat_firmware_sim: {exc}', file=sys.stderr)
+        return 2
+    plant = FirmwarePlant(anat, Plant(anat.model), PlantState(q0, np.zeros(anat.nq)),
+                          np.random.default_rng(options.seed))
+    to_plant_r, to_plant_w = os.pipe()
+    to_harness_r, to_harness_w = os.pipe()
+    command = [str(folder / 'anat_simavr'), '--hub', str(folder / 'hub.elf'), '--joint',
+               str(folder / 'joint.elf'), '--joints', str(anat.nq), '--mode', options.mode,
+               '--step-us', str(options.step_us), '--plant-in', str(to_harness_r),
+               '--plant-out', str(to_plant_w), '--count-addr', hex(count_addr),
+               '--status-addr', hex(status_addr)]
+    if options.link:
+        command += ['--link', options.link]
+    if options.trace:
+        command += ['--trace', options.trace]
+    harness = subprocess.Popen(command, pass_fds=(to_harness_r, to_plant_w))
+    os.close(to_harness_r)
+    os.close(to_plant_w)
+
+    def _stop(*_: object) -> None:
+        if harness.poll() is None:
+            harness.send_signal(signal.SIGTERM)
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    try:
+        serve(plant, to_plant_r, to_harness_w, options.step_us * 1e-6)
+    finally:
+        os.close(to_plant_r)
+        os.close(to_harness_w)
+        _stop()
+        code = harness.wait()
+    return 0 if code == 0 else 1
+
+
+def cli() -> None:
+    """The console script ``anat_firmware_sim``."""
+    sys.exit(main())
+
+
+if __name__ == '__main__':
+    cli()
