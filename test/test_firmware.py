@@ -12,6 +12,8 @@ import random
 import re
 import shutil
 import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -167,3 +169,74 @@ def test_lockstep_is_deterministic_and_the_firmware_follows_the_chain(tmp_path):
     read = np.where(com > 0, (ocr + 1) * np.where(direction > 0, -1, 1), 0).astype(int)
     assert list(read) == list(levels), (read, levels)
     assert list(levels) == [799, 4, -2, 2, -1]
+
+
+HOST_SCRIPT = """
+import sys
+sys.path.insert(0, {test_dir!r})
+import numpy as np
+from anat_hw_bridge import protocol as p
+from mcu_endpoints import Host, states, torque_counts
+host = Host({link!r})
+ident = host.handshake()
+states(host.read())
+tau = torque_counts(ident, np.array({torques!r}))
+sent = 0
+while True:
+    host.send(p.Command(p.ENABLE, tau))
+    if states(host.read()):
+        sent += 1
+        if sent == 400:
+            print('streaming', flush=True)
+"""
+
+
+def test_killing_the_host_mid_run_every_joint_holds_within_its_timeout(tmp_path):
+    """The host killed mid-run: every joint holds within its timeout, joint 1 within 1 mm.
+
+    A host streams COMMANDs in lockstep and is killed (SIGKILL): every joint MCU takes
+    its command-loss reaction (``hold``) within the hub's 100 ms timeout and the 3 ms
+    its commands take to reach the last joint (the pass that follows the one under way
+    when the watchdog trips, and the joint's place in it).
+
+    The harness takes a host silent for 2 s for gone and lets time run on at the wall
+    clock's pace, as a robot's does; the trace shows each joint's status per step.
+    """
+    trace = tmp_path / 'trace.csv'
+    script = tmp_path / 'host.py'
+    script.write_text(HOST_SCRIPT.format(test_dir=str(Path(__file__).parent),
+                                         link=str(tmp_path / 'mcu'),
+                                         torques=TORQUES.tolist()))
+    with endpoint('firmware', tmp_path, 'lockstep', '--trace', str(trace)) as (_, link):
+        log = open(tmp_path / 'host.log', 'w')
+        host = subprocess.Popen([sys.executable, str(script)], stdout=log,
+                                stderr=subprocess.STDOUT)
+        try:
+            deadline = time.monotonic() + 120.0
+            while 'streaming' not in (tmp_path / 'host.log').read_text():
+                assert host.poll() is None and time.monotonic() < deadline, (
+                    tmp_path / 'host.log').read_text()
+                time.sleep(0.05)
+        finally:
+            host.kill()
+            host.wait()
+            log.close()
+        time.sleep(4.0)  # 2 s to take it for gone, then MCU time at the wall clock's pace
+    figures = harness_figures(tmp_path / 'firmware.log')
+    gone = figures['host_gone_s']
+    assert gone > 0.4, figures  # 400 lockstep ticks and more came before the kill
+    rows = np.loadtxt(trace, delimiter=',')
+    t = rows[:, 0] / 16e6  # [s] of MCU time
+    cols = rows[:, 1:].reshape(len(rows), ANAT.nq, 8)
+    status = cols[:, :, 7].astype(int)
+    before, after = t <= gone, t > gone
+    assert t[-1] > gone + 0.5, (t[-1], gone)  # the MCUs ran on after the host was gone
+    assert np.all(status[before][-1] & 0x01)  # every joint applied the host's torque
+    for j in range(ANAT.nq):
+        holding = t[after][(status[after, j] & 0x02) != 0]
+        assert holding.size, f'joint {j + 1} never held'
+        assert holding[0] - gone <= 0.1 + 0.003, (j, holding[0] - gone)
+        assert np.all((status[after, j][t[after] >= holding[0]] & 0x02) != 0)
+    count = cols[:, 0, 0]  # joint 1, the firmware's count
+    moved = np.abs(count[after] - count[before][-1]).max() / 409600.0  # [m]
+    assert moved < 1e-3, moved

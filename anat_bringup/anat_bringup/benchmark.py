@@ -51,7 +51,7 @@ from anat_description.urdf_builder import make_urdf
 from anat_hw_bridge.plant import Plant, PlantState
 from anat_trajectory.rectangle import Rectangle, RectangleConfig
 
-SECTIONS = ('cores', 'pingpong', 'loop', 'rates', 'lockstep', 'serial')
+SECTIONS = ('cores', 'pingpong', 'loop', 'rates', 'lockstep', 'serial', 'firmware')
 #: The floors of the issue that asked for this benchmark (as ratios where they are).
 LAW_RATIO_FLOOR = 2.0  # law (inputs checked) <= 2 x (n x one rnea)
 IK_FLOOR_US = 15.0
@@ -430,6 +430,74 @@ def run_serial(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
     return {'link': link_runs(quick, folder), 'closed_loop': loops}
 
 
+def firmware_run(folder: Path, mode: str, seconds: float) -> dict[str, Any]:
+    """The C firmware under simavr with a host streaming, for ``seconds`` of wall clock.
+
+    One COMMAND (ENABLE, joint 1's gravity) answers each STATE at once. Returns the
+    harness's figures (cycles, each core's load, the real-time lag) and the STATEs per
+    second.
+    """
+    import serial
+
+    from anat_hw_bridge import protocol as p
+
+    link = folder / f'firmware_{mode}'
+    log_path = folder / f'firmware_{mode}.log'
+    log = log_path.open('wb')
+    proc = subprocess.Popen([sys.executable, '-m', 'anat_hw_bridge.firmware_sim', '--mode',
+                             mode, '--link', str(link)], stdout=log, stderr=subprocess.STDOUT)
+    states = 0
+    try:
+        deadline = time.monotonic() + 30.0
+        while not link.exists():
+            if proc.poll() is not None or time.monotonic() > deadline:
+                return {'error': 'the firmware simulation did not start: '
+                        + log_path.read_text()[-300:]}
+            time.sleep(0.05)
+        port = serial.serial_for_url(str(link), baudrate=1_000_000, timeout=0.01)
+        decoder = p.FrameDecoder(None)
+        port.write(p.encode(p.Hello(), 0))
+        seq, command = 1, None
+        start = time.monotonic()
+        while time.monotonic() - start < seconds:
+            for msg, _ in decoder.feed(port.read(max(1, port.in_waiting))):
+                if isinstance(msg, p.Ident):
+                    command = p.Command(p.ENABLE, (62_784_000,) + (0,) * (len(msg.joints) - 1))
+                elif isinstance(msg, p.State) and command is not None:
+                    states += 1
+                    port.write(p.encode(command, seq))
+                    seq = (seq + 1) & 0xFF
+        elapsed = time.monotonic() - start
+        port.close()
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+    lines = [line for line in log_path.read_text().splitlines()
+             if line.startswith('anat_simavr: {')]
+    if not lines:
+        return {'error': 'no figures from the harness'}
+    figures = json.loads(lines[-1].split(': ', 1)[1])
+    cores = len(figures['load'])
+    return {'mode': mode, 'cores': cores, 'states_per_s': states / elapsed,
+            'simulated_s': figures['seconds'], 'wall_s': figures['wall_s'],
+            'real_time_factor': figures['seconds'] / figures['wall_s'],
+            'mcu_cycles_per_s': figures['cycles'] * cores / figures['wall_s'],
+            'hub_load': figures['load'][0], 'joint_load': max(figures['load'][1:]),
+            'lag_mean_ms': 1e3 * figures['lag_mean_s'], 'lag_max_ms': 1e3 * figures['lag_max_s'],
+            'stack_bytes': figures['stack_bytes']}
+
+
+def run_firmware(quick: bool, folder: Path) -> dict[str, Any]:
+    """Section 7: the firmware under simavr, lockstep and real time, a host streaming."""
+    seconds = 2.0 if quick else 10.0
+    return {mode: firmware_run(folder, mode, seconds) for mode in ('lockstep', 'realtime')}
+
+
 def link_runs(quick: bool, folder: Path) -> list[dict[str, Any]]:
     """The link at each of SERIAL_RUNS, medians over repeats."""
     out = []
@@ -638,6 +706,25 @@ def markdown(results: dict[str, Any]) -> str:
                        f"{100 * f500['on_time_fraction']:.2f} %" if ok else 'error',
                        f500['on_time_fraction'] >= 0.99 if ok else False))
         lines.append('')
+    firmware = results.get('firmware')
+    if firmware:
+        lines += ['## 7. The C firmware under simavr (anat_firmware_sim, a host streaming)', '',
+                  'The hub and five joint ATmega16s at 16 MHz, cycle for cycle, with the plant '
+                  'at 4 kHz; the host answers each STATE with a COMMAND at once. Load: the '
+                  "cycles a core was not asleep, at the firmware's 1 kHz tick. Lag: how far "
+                  'the simulation fell behind the wall clock (real time only).', '',
+                  '| mode | MCU cycles per wall second | simulated / wall | STATEs per wall '
+                  'second | hub load | joint load (max) | lag mean / max [ms] |',
+                  '| --- | ---: | ---: | ---: | ---: | ---: | ---: |']
+        for mode, r in firmware.items():
+            if 'error' in r:
+                lines.append(f"| {mode} | error: {r['error'][:80]} | | | | | |")
+                continue
+            lines.append(f"| {mode} | {r['mcu_cycles_per_s'] / 1e6:.0f} M | "
+                         f"{r['real_time_factor']:.2f} | {r['states_per_s']:.0f} | "
+                         f"{100 * r['hub_load']:.0f} % | {100 * r['joint_load']:.0f} % | "
+                         f"{r['lag_mean_ms']:.1f} / {r['lag_max_ms']:.1f} |")
+        lines.append('')
     if floors:
         lines += ['## Floors', '', '| floor | this run | |', '| --- | ---: | --- |']
         lines += [f'| {name} | {value} | {_met(ok)} |' for name, value, ok in floors]
@@ -671,6 +758,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             'rates': lambda: run_rates(args.quick, folder, domains),
             'lockstep': lambda: run_lockstep(args.quick, folder, domains),
             'serial': lambda: run_serial(args.quick, folder, domains),
+            'firmware': lambda: run_firmware(args.quick, folder),
         }
         for name in SECTIONS:
             if name in sections:

@@ -10,7 +10,7 @@ from ros_helpers import leftover_processes
 
 
 def test_quick_benchmark_runs_every_section(tmp_path):
-    """The quick variant: cores, ping-pong, loop, rates, lockstep, serial; JSON and markdown.
+    """The quick variant: every section (cores .. serial, firmware); JSON and markdown.
 
     A smoke test, not a measurement: it checks that each figure is there and sane, not
     that a floor is met (that is for ``make bench`` on a quiet machine).
@@ -58,6 +58,11 @@ def test_quick_benchmark_runs_every_section(tmp_path):
         assert 0.0 < loop['on_time_fraction'] <= 1.0, (rate, loop)
         assert 0.0 <= loop['max_joint_error_rad'] < 3.0, (rate, loop)
     assert any('error' not in loop for loop in closed.values()), closed
+    for mode, run in results['firmware'].items():  # the C firmware under simavr
+        assert 'error' not in run, (mode, run)
+        assert run['mcu_cycles_per_s'] > 0 and run['states_per_s'] > 0, run
+        assert 0.0 < run['hub_load'] <= 1.0 and 0.0 < run['joint_load'] <= 1.0, run
+    assert '## 7. The C firmware under simavr' in (out / 'results.md').read_text()
     text = (out / 'results.md').read_text()
     for heading in ('## 1.', '## 2.', '## 3.', '## 4.', '## 5.', '## 6.', '## Floors'):
         assert heading in text

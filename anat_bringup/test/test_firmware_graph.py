@@ -21,7 +21,9 @@ def test_lockstep_through_the_firmware_tracks_the_rectangle(tmp_path):
     applies a command two ticks after the state it answers, where the emulator in
     lockstep applies it at once). Every tick came; at every physics step of the run the
     firmware's encoder count is the plant's; the harness replayed every edge; the bag and
-    the figures are there as with the other plants.
+    the figures are there as with the other plants. (The firmware and its harness repeat
+    a run byte for byte under a scripted host, test/test_firmware.py; through the whole
+    graph two runs still differ, from 2.5 s on, by 1e-7 rad in the RMS: not yet found.)
     """
     run, metrics = experiment(tmp_path, new_domain_id(), '--mode', 'lockstep', '--plant',
                               'firmware', bag=True, timeout=600.0)
@@ -36,4 +38,4 @@ def test_lockstep_through_the_firmware_tracks_the_rectangle(tmp_path):
     log = (tmp_path / 'logs' / 'anat_firmware_sim.log').read_text()
     figures = json.loads(log.rsplit('anat_simavr: ', 1)[1])
     assert sum(figures['encoder_overruns']) == 0, figures
-    assert (tmp_path / 'bag' / 'metadata.yaml').exists()
+    assert (tmp_path / 'bag' / 'metadata.yaml').exists() and (tmp_path / 'report.md').exists()

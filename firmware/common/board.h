@@ -30,7 +30,8 @@
 
 /* The SPI exchange, once per tick and joint ---------------------------------------
  * SPI mode 0, MSB first, SCK = F_CPU / 8 (2 MHz, 4 us a byte); the hub clocks one byte
- * every SPI_BYTE_US (the slave reloads SPDR in between) after waiting SPI_SYNC_US for
+ * every SPI_BYTE_US (the slave reloads SPDR in between, an encoder interrupt perhaps
+ * running first) after waiting SPI_SYNC_US for
  * the joints to latch their readings on SYNC. SPI_FRAME bytes each way, at once:
  *   hub -> joint: flags (F_ENABLE, F_ESTOP), torque i32 [torque LSB], exchange seq,
  *                 CRC-8 of bytes 0..5, then 0 fill;
@@ -40,8 +41,8 @@
 #define SPI_FRAME 10
 #define SPI_CMD_CRC 6
 #define SPI_STATE_CRC 9
-#define SPI_BYTE_US 10
-#define SPI_SYNC_US 40
+#define SPI_BYTE_US 12
+#define SPI_SYNC_US 36
 #define JS_ENABLED 0x01 /* the host's torque is applied */
 #define JS_HOLDING 0x02 /* the command-loss reaction acts */
 #define JS_WATCHDOG 0x04 /* no valid exchange within the timeout */

@@ -4,7 +4,8 @@
  *
  * TIMER1_COMPA: one SPI byte of the pass every SPI_BYTE_US (the joint reloads its SPDR
  *               in between), and the UART polled, in and out (1 Mbaud is a byte every
- *               10 us: the USART's 2-byte receive FIFO holds what a late tick leaves);
+ *               10 us: each poll drains the USART's 2-byte receive FIFO, and sends one
+ *               byte, 10 of every 12 us of the line);
  *               at the pass's end the main loop is told (W_PASS) and the UART's own
  *               interrupts come back. Three interrupts at 100 kHz each took the CPU.
  * USART_UDRE:   one byte of the transmit ring; the interrupt is off when it is empty.
@@ -83,10 +84,11 @@ TIMER1_COMPA_vect:
     push r25
     push r30
     push r31
-    sbis IO(UCSRA), RXC          /* the UART in and out, polled: their interrupts are */
-    rjmp 4f                      /* off during the pass (one interrupt, not three) */
-    in   r25, IO(UDR)
+0:  sbis IO(UCSRA), RXC          /* the UART in and out, polled: their interrupts are */
+    rjmp 4f                      /* off during the pass (one interrupt, not three); */
+    in   r25, IO(UDR)            /* every byte the receive FIFO holds */
     RX_PUSH
+    rjmp 0b
 4:  sbis IO(UCSRA), UDRE
     rjmp 5f
     TX_SEND

@@ -156,13 +156,10 @@ static inline void sample(void)
     ticked = 1;
 }
 
-/* The reply to the next exchange: this tick's samples. The status byte goes into SPDR
- * first; the rest is ready long before the hub clocks byte 1. */
+/* The reply to the next exchange, after its status byte: this tick's samples, ready long
+ * before the hub clocks byte 1. */
 static inline void queue_reply(void)
 {
-    spi_tx[0] = status;
-    SPDR = status;
-    spi_index = 0;
     int32_t delta = tick_delta;
     int16_t steps = delta > MAX_DELTA ? MAX_DELTA : delta < -MAX_DELTA ? -MAX_DELTA : (int16_t)delta;
     put_u32(spi_tx + 1, (uint32_t)tick_count);
@@ -177,6 +174,12 @@ ISR(TIMER0_OVF_vect)
     stamp_high++;
 }
 
+/* Both lines changed since the last edge's interrupt (it ran late: the edges came closer
+ * than its latency): two counts, in the direction of the last single step; only with no
+ * step yet is it an encoder fault. */
+static volatile int8_t enc_direction;
+volatile uint16_t enc_doubles; /* (the harness reads it by name) */
+
 ISR(INT0_vect)
 {
     uint8_t ab = (uint8_t)((PIND >> J_ENC_A_BIT) & 3);
@@ -184,9 +187,16 @@ ISR(INT0_vect)
     int8_t step = QDEC[at];
     if (step) {
         enc_count += step;
+        enc_direction = step;
         edge_stamp = stamp_now();
     } else if (at == 3 || at == 6 || at == 9 || at == 12) {
-        enc_errors++;
+        if (enc_direction) {
+            enc_count += 2 * enc_direction;
+            edge_stamp = stamp_now();
+            enc_doubles++;
+        } else {
+            enc_errors++;
+        }
     }
     enc_ab = ab;
 }
@@ -194,8 +204,15 @@ ISR(INT1_vect, ISR_ALIASOF(INT0_vect));
 
 ISR(INT2_vect) /* SYNC: the hub's tick */
 {
-    sample();
+    sample(); /* with interrupts off: the samples of one instant */
     synced = 1;
+    spi_tx[0] = status;
+    SPDR = status;
+    spi_index = 0;
+    /* The reply's rest takes 20 us: the encoder's edges (18 us apart at 50k counts/s)
+     * must not wait for it, so the interrupts are on again meanwhile (the hub clocks
+     * byte 0 36 us after SYNC, byte 1 12 us later). */
+    sei();
     queue_reply();
 }
 

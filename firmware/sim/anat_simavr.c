@@ -102,6 +102,7 @@ static struct {
     uint16_t status_addr; /* its drive status (JS_*), 0: none */
     uint64_t host_gone_cycle; /* when the host first went silent (0: never) */
     uint64_t injected_at; /* [cycles] the host's last bytes went to the hub */
+    int hello_pending; /* a HELLO went in and its answer (IDENT or NAK) has not come out */
     uint64_t boot; /* [cycles] the firmwares' start-up: no host byte reaches them before */
     FILE *trace;
     int plant_in, plant_out;
@@ -294,6 +295,10 @@ static void on_hub_byte(struct avr_irq_t *irq, uint32_t value, void *param)
     memcpy(copy, H.frame, len);
     H.frame_len = 0;
     int16_t plen = len > 1 ? cobs_decode(copy, (uint8_t)(len - 1)) : -1;
+    if (plen >= 4 && copy[0] == T_IDENT && H.hello_pending)
+        H.state_sent = 0; /* lockstep stops at the first STATE after it, as the emulator */
+    if (plen >= 4 && (copy[0] == T_IDENT || copy[0] == T_NAK))
+        H.hello_pending = 0;
     if (plen >= 4 && copy[0] == T_STATE) {
         memcpy(H.last_state, H.frame, len);
         H.last_state_len = len;
@@ -586,6 +591,16 @@ static void open_pty(const char *link)
     fflush(stdout);
 }
 
+/* The type of a stuffed frame (delimiter included), or 0 when it is not one. */
+static uint8_t frame_type(const uint8_t *frame, size_t len)
+{
+    uint8_t copy[PROTO_MAX_FRAME + 2];
+    if (len < 2 || len > sizeof copy)
+        return 0;
+    memcpy(copy, frame, len);
+    return cobs_decode(copy, (uint8_t)(len - 1)) >= 4 ? copy[0] : 0;
+}
+
 static int is_heartbeat(const uint8_t *frame, size_t len)
 {
     uint8_t copy[PROTO_MAX_FRAME + 2];
@@ -627,6 +642,8 @@ static int host_bytes(const uint8_t *data, size_t len, int waiting)
         }
         H.host_frames++;
         int heartbeat = is_heartbeat(frame, flen);
+        if (frame_type(frame, flen) == T_HELLO)
+            H.hello_pending = 1; /* lockstep waits for its IDENT too */
         if (waiting && heartbeat && H.last_state_len) {
             queue_out(H.last_state, H.last_state_len);
         } else {
@@ -844,9 +861,11 @@ int main(int argc, char **argv)
         /* Lockstep: before the first host, after the firmwares' start; then after each
          * STATE, or LOCKSTEP_QUIET after the host's last bytes went in when none came (a
          * NAK, an answer before the handshake). Never with a frame half sent: the hub's
-         * UART idle (UCSRB.UDRIE off: its transmit ring is empty), no frame begun. */
+         * UART idle (UCSRB.UDRIE off: its transmit ring is empty), no frame begun; nor
+         * before a HELLO's IDENT (a streaming hub may send a STATE before it). */
         if (H.lockstep) {
-            int idle = H.frame_len == 0 && !(H.hub->data[0x2A] & (1u << 5));
+            int idle = H.frame_len == 0 && !(H.hub->data[0x2A] & (1u << 5))
+                       && (!H.hello_pending || now - H.injected_at >= LOCKSTEP_QUIET_CYCLES);
             if (!H.host_seen ? now >= boot
                              : H.host_present && idle
                                    && (H.state_sent || now - H.injected_at >= LOCKSTEP_QUIET_CYCLES)) {
@@ -876,10 +895,10 @@ int main(int argc, char **argv)
             } else if (!H.state_sent) {
                 /* Lockstep: what the hub sent goes out as it comes, but from a STATE on it
                  * is held until the wait begins (the UART idle after the frames that
-                 * follow it), so that the host's answer always comes in at that moment:
-                 * the same run gives the same bytes. */
-                flush_out();
-                service_pty(0, 0);
+                 * follow it); and what the host sends is read only while waiting (a
+                 * HEARTBEAT polling meanwhile would otherwise reach the hub at whatever
+                 * cycle this process read it). So the host's bytes always come in at the
+                 * same moments: the same run gives the same bytes. */
                 flush_out();
             }
         }
