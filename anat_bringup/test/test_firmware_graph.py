@@ -16,7 +16,7 @@ from ros_helpers import experiment, new_domain_id
 def test_lockstep_through_the_firmware_tracks_the_rectangle(tmp_path):
     """``anat_experiment --plant firmware``, lockstep, the default rectangle, recorded.
 
-    Within the paper's 0.075 rad on every joint (measured: 0.040 rad on joint 5, 4.7e-4 m
+    Within the paper's 0.075 rad on every joint (measured: 0.041 rad on joint 5, 4.6e-4 m
     on joint 1; the emulator's realistic chain: 0.039 rad and 4.0e-5 m: the firmware
     applies a command two ticks after the state it answers, where the emulator in
     lockstep applies it at once). Every tick came; at every physics step of the run the

@@ -216,14 +216,25 @@ def test_realtime_processes_layout_at_250hz(tmp_path):
     test's): on a slow 2-core machine the plant and the controller, two FIFO processes
     at 0.6-0.7 of a core each, starved the IK, and the controller held the whole run
     (which the metrics now refuse, where they reported zero errors before). 250 Hz, or
-    lower where the machine has not the CPU for it now (``realtime_rate``).
+    lower where the machine has not the CPU for it now (``realtime_rate``); a run whose
+    loop was starved (under half its ticks) is tried once more.
     """
     domain = new_domain_id()
-    rate = realtime_rate(250.0, 'processes')
-    params = short_lap(tmp_path, 'rt', 3.0, start_delay=2.0)
-    result, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--rate',
-                                 f'{rate:g}', '--params', str(params), '--layout', 'processes',
-                                 '--executor', 'single', '--loop-priority', '0')
+    for attempt in range(2):  # a shared machine starved one CI run even at 100 Hz (5 % on
+        folder = tmp_path / f'attempt{attempt}'  # time): one more run, never a third
+        folder.mkdir()
+        rate = realtime_rate(250.0, 'processes')
+        params = short_lap(folder, 'rt', 3.0, start_delay=2.0)
+        result, metrics = experiment(folder / 'rt', domain, '--mode', 'realtime', '--rate',
+                                     f'{rate:g}', '--params', str(params), '--layout',
+                                     'processes', '--executor', 'single', '--loop-priority',
+                                     '0')
+        starved = (result.returncode != 0 or metrics.get('ticks', 0)
+                   < 0.5 * metrics.get('expected_ticks', 1))
+        if not starved:
+            break
+        print(f'attempt {attempt} starved: {metrics.get("ticks")} of '
+              f'{metrics.get("expected_ticks")} ticks, loop {metrics.get("loop")}')
     assert result.returncode == 0, result.stdout + result.stderr
     assert metrics['control_rate_hz'] == rate and metrics['layout'] == 'processes'
     assert metrics['loop_priority'] == 0 and len(metrics['cpu_fraction']) == 4
