@@ -9,7 +9,6 @@ bytes come.
 
 from __future__ import annotations
 
-import json
 import signal
 import subprocess
 import sys
@@ -23,6 +22,7 @@ import pinocchio as pin
 import serial
 
 from anat_description.model import load_model
+from anat_hw_bridge import firmware_sim
 from anat_hw_bridge import protocol as p
 
 ANAT = load_model()
@@ -57,11 +57,8 @@ def endpoint(kind: str, tmp_path: Path, mode: str = 'lockstep', *options: str
 
 
 def harness_figures(log_path: Path) -> dict:
-    """The simavr harness's closing figures (``anat_simavr: {json}``) from a log."""
-    for line in reversed(log_path.read_text().splitlines()):
-        if line.startswith('anat_simavr: {'):
-            return json.loads(line.split(': ', 1)[1])
-    raise AssertionError(f'no figures in {log_path}:\n{log_path.read_text()[-2000:]}')
+    """The simavr harness's closing figures from the firmware's log."""
+    return firmware_sim.harness_figures(log_path.read_text())
 
 
 class Host:

@@ -221,7 +221,13 @@ def test_killing_the_host_mid_run_every_joint_holds_within_its_timeout(tmp_path)
             host.kill()
             host.wait()
             log.close()
-        time.sleep(4.0)  # 2 s to take it for gone, then MCU time at the wall clock's pace
+        # 2 s to take it for gone, then MCU time at the wall clock's pace (or slower, on a
+        # loaded machine): wait for 0.6 s of it in the trace (a row each 250 us step).
+        rows_at_kill = len(trace.read_text().splitlines())
+        deadline = time.monotonic() + 120.0
+        while (len(trace.read_text().splitlines()) < rows_at_kill + 2400
+               and time.monotonic() < deadline):
+            time.sleep(0.5)
     figures = harness_figures(tmp_path / 'firmware.log')
     gone = figures['host_gone_s']
     assert gone > 0.4, figures  # 400 lockstep ticks and more came before the kill

@@ -7,79 +7,15 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
-from pathlib import Path
 
-import serial
-from mcu_endpoints import ANAT, gravity, joint1, torque_counts
+from mcu_endpoints import ANAT, Host, endpoint, gravity, joint1, torque_counts
 
 from anat_hw_bridge import protocol as p
 
 
-@contextmanager
-def emulator(tmp_path: Path, *options: str) -> Iterator[tuple[subprocess.Popen, Path]]:
-    """The emulator on a pty linked at tmp_path/mcu; stopped (by pid) at the end."""
-    link = tmp_path / 'mcu'
-    log = open(tmp_path / 'emulator.log', 'w')
-    proc = subprocess.Popen([sys.executable, '-m', 'anat_hw_bridge.mcu_emulator', '--link',
-                             str(link), *options], stdout=log, stderr=subprocess.STDOUT)
-    try:
-        deadline = time.monotonic() + 30.0
-        while not link.exists():
-            assert proc.poll() is None and time.monotonic() < deadline, \
-                (tmp_path / 'emulator.log').read_text()
-            time.sleep(0.05)
-        yield proc, link
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        log.close()
-
-
-class Host:
-    """The host's end: pyserial on the pty, the codec, a decoder."""
-
-    def __init__(self, link: Path | str, baud: int = 1_000_000) -> None:
-        """Open ``link`` at ``baud``."""
-        self.port = serial.serial_for_url(str(link), baudrate=baud, timeout=0.05)
-        self.decoder = p.FrameDecoder(None)
-        self.seq = 0
-        self.pending: list[p.Message] = []  # read by handshake(), not yet returned
-
-    def send(self, msg: p.Message) -> None:
-        """Encode and write ``msg`` with the next seq."""
-        self.port.write(p.encode(msg, self.seq))
-        self.seq = (self.seq + 1) & 0xFF
-
-    def read(self, until: float, want: type | None = None) -> list[p.Message]:
-        """Frames until ``until`` s from now (or the first of type ``want``)."""
-        out, self.pending = self.pending, []
-        deadline = time.monotonic() + until
-        while time.monotonic() < deadline:
-            out += [m for m, _ in self.decoder.feed(self.port.read(4096))]
-            if want is not None and any(isinstance(m, want) for m in out):
-                break
-        return out
-
-    def handshake(self) -> p.Ident:
-        """HELLO -> IDENT; what came after it is kept for the next read."""
-        self.send(p.Hello())
-        got = self.read(5.0, p.Ident)
-        ident = [m for m in got if isinstance(m, p.Ident)]
-        assert ident, 'no IDENT'
-        self.pending = got[got.index(ident[0]) + 1:]
-        return ident[0]
-
-
 def test_lockstep_one_tick_per_command_over_a_pty(tmp_path):
     """Lockstep: the start's STATE after IDENT, then one STATE per COMMAND, in order."""
-    with emulator(tmp_path, '--mode', 'lockstep', '--ideal') as (proc, link):
+    with endpoint('emulator', tmp_path, 'lockstep', '--ideal') as (proc, link):
         host = Host(link)
         ident = host.handshake()
         assert ident.period_us == 1000 and len(ident.joints) == ANAT.nq
@@ -112,11 +48,11 @@ def test_realtime_paces_its_output_at_the_baud_rate(tmp_path):
     The count is bounded from above by the wire (it does not depend on how fast this
     machine is); the emulator says how many it dropped.
     """
-    with emulator(tmp_path, '--mode', 'realtime', '--baud', '115200') as (proc, link):
-        host = Host(link, 115200)
+    with endpoint('emulator', tmp_path, 'realtime', '--baud', '115200') as (proc, link):
+        host = Host(link)  # a pty ignores the baud rate: the emulator paces itself
         host.handshake()
-        host.read(0.3)
-        got = host.read(1.0)
+        host.read(0.3, None)
+        got = host.read(1.0, None)
     states = [m for m in got if isinstance(m, p.State)]
     limit = 115200 / (10 * p.wire_size(p.STATE, ANAT.nq))
     assert 0 < len(states) <= 1.05 * limit, (len(states), limit)
@@ -126,7 +62,7 @@ def test_realtime_paces_its_output_at_the_baud_rate(tmp_path):
 
 def test_realtime_watchdog_holds_when_the_host_stops(tmp_path):
     """Commands for 0.5 s, then silence: the watchdog's FAULT 4 and hold within 1 mm."""
-    with emulator(tmp_path, '--mode', 'realtime', '--period-us', '2000') as (proc, link):
+    with endpoint('emulator', tmp_path, 'realtime', '--period-us', '2000') as (proc, link):
         host = Host(link)
         ident = host.handshake()
         tau = torque_counts(ident, gravity(ANAT.neutral()))
@@ -134,11 +70,11 @@ def test_realtime_watchdog_holds_when_the_host_stops(tmp_path):
         last: p.State | None = None
         while time.monotonic() < deadline:
             host.send(p.Command(p.ENABLE, tau))
-            states = [m for m in host.read(0.004) if isinstance(m, p.State)]
+            states = [m for m in host.read(0.004, None) if isinstance(m, p.State)]
             last = states[-1] if states else last
         assert last is not None and last.status & p.ST_ENABLED
         q_loss = joint1(last, ident)
-        got = host.read(1.0)
+        got = host.read(1.0, None)
         faults = [m for m in got if isinstance(m, p.Fault)]
         assert faults == [p.Fault(p.FAULT_WATCHDOG, 0xFF, 0)], faults
         states = [m for m in got if isinstance(m, p.State)]

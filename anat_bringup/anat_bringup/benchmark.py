@@ -48,6 +48,7 @@ from anat_control.laws import TorqueOutput, make_law
 from anat_description.model import AnatModel, load_model
 from anat_description.parameters import AnatParameters
 from anat_description.urdf_builder import make_urdf
+from anat_hw_bridge.firmware_sim import harness_figures
 from anat_hw_bridge.plant import Plant, PlantState
 from anat_trajectory.rectangle import Rectangle, RectangleConfig
 
@@ -352,6 +353,16 @@ def run_lockstep(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
 
 
 # Report -------------------------------------------------------------------------------
+def stop_process(proc: subprocess.Popen, timeout: float = 20.0) -> None:
+    """SIGTERM, then SIGKILL after ``timeout`` [s]; waits for it."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 def serial_run(folder: Path, baud: int, period_us: int, seconds: float) -> dict[str, Any]:
     """Stream against the emulator at ``baud``: a COMMAND answers each STATE at once."""
     import serial
@@ -408,12 +419,7 @@ def serial_run(folder: Path, baud: int, period_us: int, seconds: float) -> dict[
                 'round_trip_p99_ms': 1e3 * float(np.percentile(trips, 99)),
                 'crc_errors': decoder.counts.crc_errors}
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_process(proc)
         log.close()
 
 
@@ -470,18 +476,12 @@ def firmware_run(folder: Path, mode: str, seconds: float) -> dict[str, Any]:
         elapsed = time.monotonic() - start
         port.close()
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_process(proc)
         log.close()
-    lines = [line for line in log_path.read_text().splitlines()
-             if line.startswith('anat_simavr: {')]
-    if not lines:
-        return {'error': 'no figures from the harness'}
-    figures = json.loads(lines[-1].split(': ', 1)[1])
+    try:
+        figures = harness_figures(log_path.read_text())
+    except ValueError as exc:
+        return {'error': str(exc)}
     cores = len(figures['load'])
     return {'mode': mode, 'cores': cores, 'states_per_s': states / elapsed,
             'simulated_s': figures['seconds'], 'wall_s': figures['wall_s'],

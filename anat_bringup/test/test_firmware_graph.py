@@ -6,9 +6,9 @@ motors -> encoders -> back.
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
+
+from anat_hw_bridge.firmware_sim import harness_figures
 
 from ros_helpers import experiment, new_domain_id
 
@@ -35,7 +35,6 @@ def test_lockstep_through_the_firmware_tracks_the_rectangle(tmp_path):
     cols = rows[:, 1:].reshape(len(rows), -1, 8)
     assert np.array_equal(cols[:, :, 0], cols[:, :, 1])  # firmware count == replayed
     assert np.array_equal(cols[1:, :, 1], cols[:-1, :, 2])  # replayed == plant's
-    log = (tmp_path / 'logs' / 'anat_firmware_sim.log').read_text()
-    figures = json.loads(log.rsplit('anat_simavr: ', 1)[1])
+    figures = harness_figures((tmp_path / 'logs' / 'anat_firmware_sim.log').read_text())
     assert sum(figures['encoder_overruns']) == 0, figures
     assert (tmp_path / 'bag' / 'metadata.yaml').exists() and (tmp_path / 'report.md').exists()

@@ -21,6 +21,7 @@ paced to the wall clock. SIGINT and SIGTERM end it; the harness prints its figur
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import signal
@@ -29,6 +30,7 @@ import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -70,6 +72,18 @@ class FirmwarePlant:
         self.torque, self.current = self.actuator.drive(duty, self.state.v)
         self.state = self.plant.step(self.state, self.plant.saturate(self.torque), dt)
         return self.readings()
+
+
+def harness_figures(log: str) -> dict[str, Any]:
+    """The harness's closing figures (its last ``anat_simavr: {json}`` line) from a log.
+
+    Raises ValueError when there are none (the harness did not end cleanly).
+    """
+    for line in reversed(log.splitlines()):
+        if line.startswith('anat_simavr: {'):
+            figures: dict[str, Any] = json.loads(line.split(': ', 1)[1])
+            return figures
+    raise ValueError('no anat_simavr figures in the log')
 
 
 def repository_firmware() -> Path | None:

@@ -30,7 +30,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from anat_description.hold import GravityHold
 from anat_description.model import AnatModel, load_model
@@ -54,8 +53,7 @@ def table_text(anat: AnatModel | None = None, config: McuConfig | None = None) -
     lsb = np.where(prismatic, cfg.prismatic_torque_lsb, cfg.revolute_torque_lsb) * 1e-6
     q0 = anat.neutral()
     hold = GravityHold(anat.model)
-    hold.engage(q0)
-    gravity = pin.computeGeneralizedGravity(anat.model, anat.model.createData(), q0)
+    hold.engage(q0)  # its feed-forward: the gravity torque at q0
     limits = np.asarray(anat.model.effortLimit, dtype=float)
     rows = []
     for i, drive in enumerate(drives):
@@ -70,7 +68,7 @@ def table_text(anat: AnatModel | None = None, config: McuConfig | None = None) -
         rows.append(
             f'    {{{int(prismatic[i])}, {ident_counts}UL, {int(round(lsb[i] * 1e6))}, '
             f'{_f(duty_per_torque)}, {_f(kp)}, {_f(kd)}, '
-            f'{int(round(gravity[i] / lsb[i]))}L, {int(round(limits[i] / lsb[i]))}L, '
+            f'{int(round(hold.feed_forward[i] / lsb[i]))}L, {int(round(limits[i] / lsb[i]))}L, '
             f'{_f(ma_per_adc)}, {_f(drive.current_limit * 1e3)}}}, /* {anat.joint_names[i]} */')
     resolutions = {d.pwm_levels for d in drives}
     if len(resolutions) != 1:

@@ -28,7 +28,7 @@ volatile uint8_t rx_ring[RX_SIZE];
 volatile uint8_t rx_head, rx_tail;
 uint8_t tx_ring[TX_SIZE];
 volatile uint8_t tx_head, tx_tail;
-volatile uint16_t rx_overflows, states_dropped; /* (the harness reads them by name) */
+volatile uint16_t rx_overflows, states_dropped; /* counters, for a debugger */
 
 /* The frame being received (COBS-stuffed) and the payload of the one being sent. */
 static uint8_t frame[PROTO_MAX_FRAME];
@@ -39,7 +39,6 @@ static uint8_t seq; /* of the frames sent */
 /* The session. */
 static uint8_t ready, enabled, estop, watchdog, faults;
 static uint8_t command_seq, applied_seq;
-static uint8_t command_flags;
 static int32_t torque[N]; /* [torque LSB] of the last COMMAND */
 static volatile uint32_t ticks; /* counted by the tick's interrupt */
 static uint32_t last_command_tick;
@@ -64,7 +63,6 @@ static uint8_t known_counts[N]; /* a good count came from joint j */
 /* [counts] the most a joint moves in a tick: 8192 counts a ms is 20 m/s on the carriage,
  * 126 rad/s on a module. */
 #define MAX_COUNT_STEP 8192
-static uint8_t joint_status[N];
 static int32_t joint_count[N];
 static int16_t joint_velocity[N], joint_current[N];
 volatile uint8_t work; /* W_* of hub_shared.h */
@@ -265,7 +263,6 @@ static void on_frame(uint8_t *buf, uint8_t len)
         commanded = 1;
         if ((body[0] & F_ESTOP) && !estop)
             estop = 1;
-        command_flags = body[0];
         for (uint8_t j = 0; j < N; j++)
             torque[j] = (int32_t)get_u32(body + 1 + 4 * j);
         enabled = (body[0] & F_ENABLE) && !estop;
@@ -363,7 +360,6 @@ static void on_exchanged(void)
         }
         known_counts[j] = 1;
         bad_replies[j] = 0;
-        joint_status[j] = r[0];
         if ((r[0] & JS_FAULT) && !(faults & _BV(j))) {
             faults |= (uint8_t)_BV(j);
             send_fault(FAULT_ENCODER, j, 0);

@@ -90,11 +90,9 @@ static uint8_t ever_applied;
 static int32_t q_hold; /* [counts] */
 static float hold_ff; /* [torque LSB] */
 static uint16_t since_command; /* ticks since the last valid exchange */
-volatile int16_t pwm_levels; /* signed duty x ANAT_PWM_LEVELS (the harness reads it) */
 
 static void pwm_set(int16_t levels)
 {
-    pwm_levels = levels;
     if (levels == 0) {
         TCCR1A &= (uint8_t)~_BV(COM1A1); /* the pin low: the bridge off */
         return;
@@ -178,7 +176,6 @@ ISR(TIMER0_OVF_vect)
  * than its latency): two counts, in the direction of the last single step; only with no
  * step yet is it an encoder fault. */
 static volatile int8_t enc_direction;
-volatile uint16_t enc_doubles; /* (the harness reads it by name) */
 
 ISR(INT0_vect)
 {
@@ -193,7 +190,6 @@ ISR(INT0_vect)
         if (enc_direction) {
             enc_count += 2 * enc_direction;
             edge_stamp = stamp_now();
-            enc_doubles++;
         } else {
             enc_errors++;
         }

@@ -72,7 +72,6 @@
 typedef struct joint_t {
     avr_t *avr;
     avr_spi_t *spi;
-    int slot;
     /* The encoder: the count replayed so far, the plant's, the (A, B) levels. */
     int32_t count, target;
     uint8_t ab;
@@ -81,7 +80,6 @@ typedef struct joint_t {
     /* The PWM, averaged over the step. */
     double duty_sum;
     uint32_t duty_samples;
-    uint16_t adc;
     uint8_t spdr_out; /* the byte the joint last wrote to SPDR: its shift register */
 } joint_t;
 
@@ -458,7 +456,6 @@ static void set_adc(joint_t *j, uint16_t count)
 {
     if (count > 1023)
         count = 1023;
-    j->adc = count;
     uint32_t mv = (uint32_t)((count * 5000u + 1022u) / 1023u);
     avr_raise_irq(avr_io_getirq(j->avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0), mv);
 }
@@ -697,7 +694,7 @@ static void usage(void)
             "usage: anat_simavr --hub ELF --joint ELF --joints N --plant-in FD --plant-out FD\n"
             "                   [--link PATH] [--mode lockstep|realtime] [--step-us US]\n"
             "                   [--quantum CYCLES] [--count-addr ADDR] [--trace FILE]\n"
-            "                   [--status-addr ADDR] [--cycles N] [--peek CORE:ADDR:SIZE ...]\n");
+            "                   [--status-addr ADDR]\n");
     exit(2);
 }
 
@@ -705,9 +702,6 @@ int main(int argc, char **argv)
 {
     const char *hub_elf = NULL, *joint_elf = NULL, *link = NULL, *trace = NULL;
     uint32_t step_us = 250;
-    unsigned long long max_cycles = 0;
-    struct { int core, addr, size; } peeks[16];
-    int npeeks = 0;
     H.n = 0;
     H.quantum = 16;
     H.lockstep = 1;
@@ -718,8 +712,7 @@ int main(int argc, char **argv)
         {"hub", 1, 0, 'h'}, {"joint", 1, 0, 'j'}, {"joints", 1, 0, 'n'},
         {"link", 1, 0, 'l'}, {"mode", 1, 0, 'm'}, {"step-us", 1, 0, 's'},
         {"quantum", 1, 0, 'q'}, {"plant-in", 1, 0, 'i'}, {"plant-out", 1, 0, 'o'},
-        {"count-addr", 1, 0, 'c'}, {"trace", 1, 0, 't'}, {"cycles", 1, 0, 'C'},
-        {"peek", 1, 0, 'p'}, {"status-addr", 1, 0, 'S'}, {0, 0, 0, 0}};
+        {"count-addr", 1, 0, 'c'}, {"trace", 1, 0, 't'}, {"status-addr", 1, 0, 'S'}, {0, 0, 0, 0}};
     int c;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         switch (c) {
@@ -739,14 +732,6 @@ int main(int argc, char **argv)
         case 'c': H.count_addr = (uint16_t)strtoul(optarg, NULL, 0); break;
         case 'S': H.status_addr = (uint16_t)strtoul(optarg, NULL, 0); break;
         case 't': trace = optarg; break;
-        case 'C': max_cycles = strtoull(optarg, NULL, 0); break;
-        case 'p':
-            if (npeeks < 16 && sscanf(optarg, "%d:%i:%i", &peeks[npeeks].core, &peeks[npeeks].addr,
-                                      &peeks[npeeks].size) == 3)
-                npeeks++;
-            else
-                usage();
-            break;
         default: usage();
         }
     }
@@ -799,7 +784,6 @@ int main(int argc, char **argv)
         H.cores[k + 1] = j->avr;
         j->spi = (avr_spi_t *)find_io(j->avr, "spi");
         avr_register_io_write(j->avr, j->spi->r_spdr, joint_spdr_write, j);
-        j->slot = k;
         for (int b = 0; b < 3; b++)
             external_pin(j->avr, 'C', J_SLOT_SHIFT + b, (k >> b) & 1);
         external_pin(j->avr, 'D', J_ENC_A_BIT, 0);
@@ -836,8 +820,6 @@ int main(int argc, char **argv)
             }
             continue;
         }
-        if (max_cycles && now >= max_cycles)
-            break;
         uint64_t target = now + H.quantum;
         for (int k = 0; k <= H.n; k++) {
             avr_t *avr = H.cores[k];
@@ -923,12 +905,6 @@ int main(int argc, char **argv)
     for (int k = 0; k < H.n; k++)
         printf("%s%llu", k ? ", " : "", (unsigned long long)H.joints[k].overruns);
     printf("]");
-    for (int k = 0; k < npeeks; k++) {
-        printf(", \"peek %d:0x%x\": \"", peeks[k].core, peeks[k].addr);
-        for (int b = 0; b < peeks[k].size && peeks[k].core <= H.n; b++)
-            printf("%02x", H.cores[peeks[k].core]->data[(peeks[k].addr + b) & 0xFFFF]);
-        printf("\"");
-    }
     printf("}\n");
     fflush(stdout);
     if (H.trace)
