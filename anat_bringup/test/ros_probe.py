@@ -269,22 +269,27 @@ def follow(out: str, state_topic: str = 'anat_mock_plant/true_joint_states') -> 
 
     The states are ``state_topic``'s: by default the mock plant's true state.
 
-    Every line carries ``t``, when this probe's callback ran, and ``rx``, when its
-    middleware received the message, both on CLOCK_MONOTONIC, which every process of
-    the machine shares, so a test can line the samples up with what it did and when.
+    Every line carries ``t``, when this probe's callback ran, ``rx``, when its
+    middleware received the message, and ``src``, when the sender's middleware wrote
+    it, all on CLOCK_MONOTONIC, which every process of the machine shares, so a test can
+    line the samples up with what it did and when. ``src`` is an observer's figure for a
+    test on one host (when a node published), never a node's freshness judgement.
     """
     node = Node('anat_test_follower')
     with open(out, 'w', encoding='utf-8') as f:
-        def received(info: dict[str, Any]) -> float:
-            """When the middleware received it, on CLOCK_MONOTONIC.
+        def times(info: dict[str, Any]) -> dict[str, float]:
+            """t, rx and src of a message (see above) on CLOCK_MONOTONIC.
 
-            A stall of this probe's executor (they come right after a peer dies) does
-            not move it.
+            A stall of this probe's executor (they come right after a peer dies) moves
+            neither rx nor src; a stall of its middleware's receive thread moves rx, not
+            src.
             """
-            return info['received_timestamp'] * 1e-9 - time.time() + time.monotonic()
+            offset = time.monotonic() - time.time()
+            return {'t': time.monotonic(), 'rx': info['received_timestamp'] * 1e-9 + offset,
+                    'src': info['source_timestamp'] * 1e-9 + offset}
 
         def on_state(msg: JointState, info: dict[str, Any]) -> None:
-            f.write(json.dumps({'t': time.monotonic(), 'rx': received(info),
+            f.write(json.dumps({**times(info),
                                 's': msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
                                 'q': list(msg.position), 'v': list(msg.velocity),
                                 'e': list(msg.effort)}) + '\n')
@@ -292,7 +297,7 @@ def follow(out: str, state_topic: str = 'anat_mock_plant/true_joint_states') -> 
 
         def on_diagnostics(msg: DiagnosticArray, info: dict[str, Any]) -> None:
             for status in msg.status:
-                f.write(json.dumps({'t': time.monotonic(), 'rx': received(info),
+                f.write(json.dumps({**times(info),
                                     'name': status.name,
                                     'level': int.from_bytes(status.level, 'little')
                                     if isinstance(status.level, bytes) else int(status.level),
@@ -300,7 +305,7 @@ def follow(out: str, state_topic: str = 'anat_mock_plant/true_joint_states') -> 
             f.flush()
 
         def on_command(msg: JointState, info: dict[str, Any]) -> None:
-            f.write(json.dumps({'t': time.monotonic(), 'rx': received(info),
+            f.write(json.dumps({**times(info),
                                 's': msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
                                 'c': list(msg.effort)}) + '\n')
             f.flush()

@@ -395,15 +395,21 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(t
             wait_for(lambda since=t_kill: status_since(follow, CONTROLLER, since,
                                                       'joint_states lost', level=2),
                      5.0, f'the controller to report the lost plant (kill {k})')
-            reported = min(s['rx'] for s in samples(follow) if 'name' in s and s['rx'] > t_kill
-                           and CONTROLLER in s['name'] and 'joint_states lost' in s['message'])
-            delays.append(reported - t_kill)
-            # By when the probe's middleware received them: the probe itself may stall.
-            # One may still be on its way: the command being published as the plant died
-            # came out a second late, with the controller's next report, once (its
-            # stamp is that of the plant's last state: a live drive would refuse it).
-            commands = [s['rx'] for s in samples(follow) if 'c' in s and s['rx'] > t_kill + 0.1]
-            assert len(commands) <= 1, f'commands after the plant died (kill {k}): {commands}'
+            time.sleep(0.2)  # for any command published after the report to arrive too
+            # When the nodes published, not when the probe heard it: on a loaded machine
+            # the probe's receive thread once heard a whole second of them at once.
+            report = min(s['src'] for s in samples(follow) if 'name' in s
+                         and s['src'] > t_kill and CONTROLLER in s['name']
+                         and 'joint_states lost' in s['message'])
+            delays.append(report - t_kill)
+            commands = [s['src'] for s in samples(follow) if 'c' in s and s['src'] > t_kill]
+            assert all(c < report for c in commands), \
+                f'commands published after the lost state was reported (kill {k}): ' \
+                f'{[c - t_kill for c in commands]}, report {report - t_kill}'
+            # The state in flight as the plant died is answered; one command may leave
+            # late if the controller is preempted between its callback and its publish.
+            late = [c - t_kill for c in commands if c > t_kill + 0.1]
+            assert len(late) <= 1, f'commands published after the plant died (kill {k}): {late}'
             plant, _ = start_tracking(stack, plant_args, domain, follow,
                                       tmp_path / f'plant_{k + 1}', deaf)
     print(f'lost-state reports after the plant kills [s]: {np.round(delays, 3).tolist()}')
