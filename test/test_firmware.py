@@ -22,7 +22,7 @@ from mcu_endpoints import ANAT, Host, endpoint, harness_figures, states, torque_
 
 from anat_hw_bridge import protocol as p
 from anat_hw_bridge.actuator import Actuator, anat_drives
-from anat_hw_bridge.firmware_sim import firmware_dir
+from anat_hw_bridge.firmware_sim import command_loss, command_loss_failures, firmware_dir
 from anat_hw_bridge.firmware_table import TABLE_PATH, table_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -229,20 +229,7 @@ def test_killing_the_host_mid_run_every_joint_holds_within_its_timeout(tmp_path)
                and time.monotonic() < deadline):
             time.sleep(0.5)
     figures = harness_figures(tmp_path / 'firmware.log')
-    gone = figures['host_gone_s']
-    assert gone > 0.4, figures  # 400 lockstep ticks and more came before the kill
-    rows = np.loadtxt(trace, delimiter=',')
-    t = rows[:, 0] / 16e6  # [s] of MCU time
-    cols = rows[:, 1:].reshape(len(rows), ANAT.nq, 8)
-    status = cols[:, :, 7].astype(int)
-    before, after = t <= gone, t > gone
-    assert t[-1] > gone + 0.5, (t[-1], gone)  # the MCUs ran on after the host was gone
-    assert np.all(status[before][-1] & 0x01)  # every joint applied the host's torque
-    for j in range(ANAT.nq):
-        holding = t[after][(status[after, j] & 0x02) != 0]
-        assert holding.size, f'joint {j + 1} never held'
-        assert holding[0] - gone <= 0.1 + 0.003, (j, holding[0] - gone)
-        assert np.all((status[after, j][t[after] >= holding[0]] & 0x02) != 0)
-    count = cols[:, 0, 0]  # joint 1, the firmware's count
-    moved = np.abs(count[after] - count[before][-1]).max() / 409600.0  # [m]
-    assert moved < 1e-3, moved
+    assert figures['host_gone_s'] > 0.4, figures  # 400 lockstep ticks and more came first
+    loss = command_loss(trace, figures['host_gone_s'],
+                        Actuator(anat_drives(ANAT.prismatic())).counts_per_unit)
+    assert not command_loss_failures(loss), (command_loss_failures(loss), loss)

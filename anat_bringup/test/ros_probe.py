@@ -11,6 +11,8 @@
                                                   # diagnostics, a line each, until stopped
     python ros_probe.py battery OUT.json          # every bad input of BATTERY in turn;
                                                   # the counters and efforts around each
+    python ros_probe.py answer EFFORTS_JSON N     # answer each joint_states with EFFORTS
+                                                  # (a stand-in controller); says when N
 
 Every topic is subscribed with rclpy's default profile (reliable, volatile, depth 10),
 as ``ros2 topic echo`` does, except workspace_path, which is latched: there the probe
@@ -549,6 +551,31 @@ def battery(out: str) -> None:
     node.destroy_node()
 
 
+def answer(efforts_json: str, after: int) -> None:
+    """Answer each joint_states with ``efforts`` on effort_command, stamped with its stamp.
+
+    A stand-in controller for a lockstep bridge (which takes a command for the newest
+    state's stamp only). Prints ``answering`` once it has answered ``after`` states.
+    """
+    node = Node('anat_test_answer')
+    efforts = [float(e) for e in json.loads(efforts_json)]
+    publisher = node.create_publisher(JointState, 'effort_command', 10)
+    answered = [0]
+
+    def on_state(msg: JointState) -> None:
+        publisher.publish(JointState(header=msg.header, name=_names(), effort=efforts))
+        answered[0] += 1
+        if answered[0] == after:
+            print('answering', flush=True)
+
+    node.create_subscription(JointState, 'joint_states', on_state, QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))  # matches either
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+
+
 def main() -> None:
     """Dispatch on the first argument."""
     rclpy.init(args=[])
@@ -572,6 +599,8 @@ def main() -> None:
             follow(*sys.argv[2:4])
         elif command == 'battery':
             battery(sys.argv[2])
+        elif command == 'answer':
+            answer(sys.argv[2], int(sys.argv[3]))
         else:
             raise SystemExit(f'unknown command {command!r}')
     finally:

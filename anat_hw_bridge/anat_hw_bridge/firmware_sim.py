@@ -86,6 +86,73 @@ def harness_figures(log: str) -> dict[str, Any]:
     raise ValueError('no anat_simavr figures in the log')
 
 
+#: The MCUs' clock [Hz] (firmware/common/board.h, ANAT_F_CPU): the trace's time unit.
+F_CPU = 16_000_000
+#: The columns of each joint in a ``--trace`` row, after the step's end [cycles].
+TRACE_COLUMNS = ('firmware_count', 'replayed_count', 'plant_count', 'duty', 'ocr1a', 'dir',
+                 'com1a1', 'status')
+#: Bits of a joint's drive status (board.h, JS_*).
+JS_ENABLED, JS_HOLDING = 0x01, 0x02
+
+
+def read_trace(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """A ``--trace`` CSV: (each step's end [s of MCU time], [step, joint, column] values)."""
+    rows = np.loadtxt(path, delimiter=',', ndmin=2)
+    return rows[:, 0] / F_CPU, rows[:, 1:].reshape(len(rows), -1, len(TRACE_COLUMNS))
+
+
+def command_loss(path: Path, gone_s: float, counts_per_unit: np.ndarray) -> dict[str, Any]:
+    """How every joint took its command-loss reaction after the host went, from a trace.
+
+    ``gone_s`` [s of MCU time]: when the host fell silent (the harness's ``host_gone_s``).
+    Returns ``enabled_before`` (each joint applied the host's torque at the last step
+    before), ``hold_after_s`` (per joint: from ``gone_s`` to its first step holding, None
+    if it never held), ``held_on`` (it held at every step after that), ``moved`` [m, rad]
+    (per joint, the most the firmware's count moved from its last value before) and
+    ``ran_on_s`` (the MCU time traced after ``gone_s``).
+    """
+    t, cols = read_trace(path)
+    before, after = t <= gone_s, t > gone_s
+    status = cols[:, :, TRACE_COLUMNS.index('status')].astype(int)
+    count = cols[:, :, TRACE_COLUMNS.index('firmware_count')]
+    hold_after: list[float | None] = []
+    held_on: list[bool] = []
+    for j in range(cols.shape[1]):
+        holding = t[after][(status[after, j] & JS_HOLDING) != 0]
+        hold_after.append(float(holding[0] - gone_s) if holding.size else None)
+        held_on.append(bool(holding.size) and bool(
+            np.all(status[after, j][t[after] >= holding[0]] & JS_HOLDING)))
+    moved = (np.abs(count[after] - count[before][-1]).max(axis=0) / counts_per_unit
+             if after.any() and before.any() else np.full(cols.shape[1], np.nan))
+    return {'enabled_before': [bool(s & JS_ENABLED) for s in status[before][-1]]
+            if before.any() else [], 'hold_after_s': hold_after, 'held_on': held_on,
+            'moved': moved.tolist(), 'ran_on_s': float(t[-1] - gone_s)}
+
+
+def command_loss_failures(loss: dict[str, Any], timeout_s: float = 0.1,
+                          pipeline_s: float = 0.003, joint1_move: float = 1e-3) -> list[str]:
+    """What a :func:`command_loss` report shows going wrong (empty: every joint held).
+
+    Each joint applied the host's torque, then held within the hub's ``timeout_s`` and
+    ``pipeline_s`` (the pass under way when the watchdog trips, and the joint's place in
+    the next) and kept holding; joint 1 moved less than ``joint1_move`` [m]; the MCUs ran
+    on for at least 0.5 s.
+    """
+    failures = []
+    if loss['ran_on_s'] < 0.5:
+        failures.append(f"only {loss['ran_on_s']:.3f} s traced after the host went")
+    if not loss['enabled_before'] or not all(loss['enabled_before']):
+        failures.append(f"not every joint applied the host's torque: {loss['enabled_before']}")
+    for j, (after, held) in enumerate(zip(loss['hold_after_s'], loss['held_on'], strict=True)):
+        if after is None or after > timeout_s + pipeline_s:
+            failures.append(f'joint {j + 1} held {after} s after the host went')
+        elif not held:
+            failures.append(f'joint {j + 1} stopped holding')
+    if not loss['moved'][0] < joint1_move:
+        failures.append(f"joint 1 moved {loss['moved'][0]:.2e} m")
+    return failures
+
+
 def repository_firmware() -> Path | None:
     """``firmware/build`` of the source tree this package runs from, if there is one."""
     for parent in Path(__file__).resolve().parents:

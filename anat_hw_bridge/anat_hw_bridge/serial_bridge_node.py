@@ -26,8 +26,11 @@ disabled until a fresh command arrives.
 
 realtime: joint_states is stamped with its arrival on this node's clock. lockstep: the
 MCU's tick is the time: /clock and the stamp are tick x period, one COMMAND answers
-each state once, and a STATE is asked for again (HEARTBEAT) when no command came for
-``lockstep_poll``.
+each state once, and the last joint_states is published again when no command came for
+``lockstep_poll`` (a controller that missed it). The bridge then writes only COMMANDs
+after the handshake, so the MCU's input does not depend on the wall clock (a HEARTBEAT
+would take a seq, and the firmware's timing depends on the seq's bytes); a lone frame
+delimiter every ``lockstep_poll`` while it waits tells the MCU it is alive.
 """
 
 from __future__ import annotations
@@ -105,6 +108,7 @@ class SerialBridgeNode(LifecycleNode):
         self.buffered = QueueLag(int(self.config.max_state_lag * 1e9))  # stale STATEs
         self.answered_tick: int | None = None  # lockstep: the state a COMMAND answered
         self.last_poll_ns = 0
+        self.last_write_ns = 0  # any bytes written
         self.round_trip = RoundTrip()
         # Realtime: when each state went out, and which got their command in time (the
         # mock plant's monitor: the same figures, the same definitions).
@@ -115,7 +119,7 @@ class SerialBridgeNode(LifecycleNode):
                        'refused_names': 0, 'refused_non_finite': 0, 'refused_stamps': 0,
                        'refused_late': 0, 'dropped_states': 0, 'stale_states': 0,
                        'faults': 0, 'naks': 0, 'safe_outputs': 0,
-                       'reconnects': 0, 'link_losses': 0}
+                       'reconnects': 0, 'link_losses': 0, 'republished': 0}
         self.window = {'rx': 0, 'tx': 0, 't': steady_ns()}
         self.last_fault: str | None = None
         self.last_fault_ns = 0  # when it came (steady)
@@ -280,13 +284,27 @@ class SerialBridgeNode(LifecycleNode):
                 return None
             seq = self.seq
             self.seq = (self.seq + 1) & 0xFF
-            try:
-                self.port.write(p.encode(msg, seq))
-            except (serial.SerialException, OSError) as exc:
-                threading.Thread(target=self._lost, args=(f'write: {exc}',)).start()
+            if not self._send(p.encode(msg, seq)):
                 return None
         self.window['tx'] += 1
         return seq
+
+    def _send(self, data: bytes) -> bool:
+        """Write ``data`` (the lock held); False when the port failed (reported)."""
+        assert self.port is not None
+        try:
+            self.port.write(data)
+        except (serial.SerialException, OSError) as exc:
+            threading.Thread(target=self._lost, args=(f'write: {exc}',)).start()
+            return False
+        self.last_write_ns = steady_ns()
+        return True
+
+    def _keep_alive(self) -> None:
+        """Lockstep: a lone delimiter, an empty frame that both sides skip (no seq)."""
+        with self.lock:
+            if self.port is not None:
+                self._send(p.DELIMITER)
 
     # Frames in ---------------------------------------------------------------------
     def _frame(self, msg: p.Message) -> None:
@@ -436,12 +454,18 @@ class SerialBridgeNode(LifecycleNode):
         if not self.link_up:
             return
         if self.lockstep:
+            poll_ns = self.config.lockstep_poll * 1e9
             if (self.last_tick is not None and self.answered_tick != self.last_tick
-                    and now_ns - self.last_poll_ns > self.config.lockstep_poll * 1e9
+                    and now_ns - self.last_poll_ns > poll_ns
                     and self.last_state_ns is not None
-                    and now_ns - self.last_state_ns > self.config.lockstep_poll * 1e9):
+                    and now_ns - self.last_state_ns > poll_ns):
+                # Unanswered: the controller may have missed it (not yet subscribed).
+                # Published again here, not asked of the MCU: time waits for the answer.
                 self.last_poll_ns = now_ns
-                self._write(p.Heartbeat())  # the MCU sends its STATE again
+                self.counts['republished'] += 1
+                self.state_pub.publish(self.state_msg)
+            if now_ns - self.last_write_ns > poll_ns:
+                self._keep_alive()
             return
         late = self.grace.expired(now_ns)
         stale = (self.last_command_ns is None or late

@@ -30,7 +30,7 @@ class SerialBridgeConfig:
     state_timeout: float  # no STATE frame for this long -> reported
     stamp_tolerance: float  # largest |command stamp - arrival| accepted (realtime)
     reconnect_period: float
-    lockstep_poll: float  # lockstep: ask for the STATE again after this long without a command
+    lockstep_poll: float  # lockstep: republish the state, keep alive, after this long [s]
     max_command_latency: float = 0.02  # realtime: an answer to an older state is refused
     max_state_lag: float = 0.01  # realtime: a STATE that waited longer is not published
 
@@ -99,8 +99,9 @@ SERIAL_BRIDGE_SPEC: NodeSpec[SerialBridgeConfig] = NodeSpec(
                   read_only=True),
         ParamSpec('reconnect_period', 0.5, 'retry a lost or absent port this often [s]', 0.01,
                   60.0, read_only=True),
-        ParamSpec('lockstep_poll', 0.05, 'lockstep: ask the MCU for its STATE again after '
-                  'this long without a command [s, wall]', 1e-3, 10.0, read_only=True),
+        ParamSpec('lockstep_poll', 0.05, 'lockstep: publish the last joint_states again, '
+                  'and keep the link alive, after this long without a command [s, wall]',
+                  1e-3, 10.0, read_only=True),
     ),
     build=serial_bridge_config,
 )

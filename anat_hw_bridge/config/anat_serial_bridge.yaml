@@ -36,5 +36,5 @@
     max_state_lag: 0.01
     # retry a lost or absent port this often [s] (read-only)
     reconnect_period: 0.5
-    # lockstep: ask the MCU for its STATE again after this long without a command [s, wall] (read-only)
+    # lockstep: publish the last joint_states again, and keep the link alive, after this long without a command [s, wall] (read-only)
     lockstep_poll: 0.05

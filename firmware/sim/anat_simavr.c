@@ -609,8 +609,9 @@ static int is_heartbeat(const uint8_t *frame, size_t len)
 }
 
 /* The host's bytes, whole frames to the hub (a run too long for a frame passes as it
- * comes); a HEARTBEAT while waiting is answered with the last STATE (lockstep) and
- * goes no further. Returns whether a frame other than a HEARTBEAT came. */
+ * comes); while waiting (lockstep) a HEARTBEAT is answered with the last STATE and a
+ * lone delimiter (the bridge's keep-alive) is taken as a sign of life: neither goes
+ * further. Returns whether another frame came. */
 static int host_bytes(const uint8_t *data, size_t len, int waiting)
 {
     static uint8_t frame[PROTO_MAX_FRAME + 2];
@@ -635,6 +636,10 @@ static int host_bytes(const uint8_t *data, size_t len, int waiting)
                 flen = 0;
                 passing = 1;
             }
+            continue;
+        }
+        if (waiting && flen == 1) {
+            flen = 0; /* a keep-alive */
             continue;
         }
         H.host_frames++;
