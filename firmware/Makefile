@@ -14,7 +14,7 @@ AVR_CFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -O2 -std=gnu99 -Wall -Wextra -Werror
 	-ffunction-sections -fdata-sections -Wl,--gc-sections -Icommon
 HOST_CFLAGS := -O2 -std=gnu99 -Wall -Wextra -Werror -Wno-unused-parameter \
 	-I/usr/include/simavr -Icommon
-COMMON := common/proto.c common/proto.h common/board.h common/drive_table.h
+COMMON := common/proto.c common/proto.h common/board.h common/drive_table.h common/crc_avr.S
 PROGRAMMER ?= usbasp
 PORT ?= usb
 
@@ -25,10 +25,10 @@ $(BUILD):
 	mkdir -p $@
 
 $(BUILD)/hub.elf: hub/hub.c hub/hub_isr.S hub/hub_shared.h $(COMMON) | $(BUILD)
-	$(AVR_CC) $(AVR_CFLAGS) -Ihub -o $@ hub/hub.c hub/hub_isr.S common/proto.c
+	$(AVR_CC) $(AVR_CFLAGS) -Ihub -o $@ hub/hub.c hub/hub_isr.S common/proto.c common/crc_avr.S
 
 $(BUILD)/joint.elf: joint/joint.c joint/joint_isr.S $(COMMON) | $(BUILD)
-	$(AVR_CC) $(AVR_CFLAGS) -o $@ joint/joint.c joint/joint_isr.S common/proto.c -lm
+	$(AVR_CC) $(AVR_CFLAGS) -o $@ joint/joint.c joint/joint_isr.S common/proto.c common/crc_avr.S -lm
 
 $(BUILD)/%.hex: $(BUILD)/%.elf
 	$(AVR_OBJCOPY) -O ihex -R .eeprom $< $@

@@ -45,10 +45,11 @@ from anat_bringup.graph import LAYOUTS
 from anat_control.hierarchical import HierarchicalConfig
 from anat_control.ik import ClikIntegrator
 from anat_control.laws import TorqueOutput, make_law
+from anat_description.errors import AnatError
 from anat_description.model import AnatModel, load_model
 from anat_description.parameters import AnatParameters
 from anat_description.urdf_builder import make_urdf
-from anat_hw_bridge.firmware_sim import harness_figures
+from anat_hw_bridge.firmware_sim import firmware_dir, harness_figures, hub_parts, hub_profile
 from anat_hw_bridge.plant import Plant, PlantState
 from anat_trajectory.rectangle import Rectangle, RectangleConfig
 
@@ -449,9 +450,11 @@ def firmware_run(folder: Path, mode: str, seconds: float) -> dict[str, Any]:
 
     link = folder / f'firmware_{mode}'
     log_path = folder / f'firmware_{mode}.log'
+    profile = folder / f'firmware_{mode}.profile'
     log = log_path.open('wb')
     proc = subprocess.Popen([sys.executable, '-m', 'anat_hw_bridge.firmware_sim', '--mode',
-                             mode, '--link', str(link)], stdout=log, stderr=subprocess.STDOUT)
+                             mode, '--link', str(link), '--profile', str(profile)],
+                            stdout=log, stderr=subprocess.STDOUT)
     states = 0
     try:
         deadline = time.monotonic() + 30.0
@@ -480,7 +483,8 @@ def firmware_run(folder: Path, mode: str, seconds: float) -> dict[str, Any]:
         log.close()
     try:
         figures = harness_figures(log_path.read_text())
-    except ValueError as exc:
+        hub = hub_profile(firmware_dir(None) / 'hub.elf', profile)
+    except (ValueError, OSError, AnatError) as exc:
         return {'error': str(exc)}
     cores = len(figures['load'])
     return {'mode': mode, 'cores': cores, 'states_per_s': states / elapsed,
@@ -489,7 +493,8 @@ def firmware_run(folder: Path, mode: str, seconds: float) -> dict[str, Any]:
             'mcu_cycles_per_s': figures['cycles'] * cores / figures['wall_s'],
             'hub_load': figures['load'][0], 'joint_load': max(figures['load'][1:]),
             'lag_mean_ms': 1e3 * figures['lag_mean_s'], 'lag_max_ms': 1e3 * figures['lag_max_s'],
-            'stack_bytes': figures['stack_bytes']}
+            'stack_bytes': figures['stack_bytes'], 'hub_parts': hub_parts(hub),
+            'hub_profile': dict(list(hub.items())[:8])}
 
 
 def run_firmware(quick: bool, folder: Path) -> dict[str, Any]:
@@ -725,6 +730,15 @@ def markdown(results: dict[str, Any]) -> str:
                          f"{100 * r['hub_load']:.0f} % | {100 * r['joint_load']:.0f} % | "
                          f"{r['lag_mean_ms']:.1f} / {r['lag_max_ms']:.1f} |")
         lines.append('')
+        lockstep = firmware.get('lockstep', {})
+        if 'hub_parts' in lockstep:
+            parts, top = lockstep['hub_parts'], lockstep['hub_profile']
+            lines += ["The hub's load by part (lockstep, from the harness's profile: "
+                      'firmware_sim.HUB_PARTS; the study measured 74 % for its protocol '
+                      'alone): ' + ', '.join(f'{name} {100 * f:.1f} %'
+                                             for name, f in parts.items()) + '. Its largest '
+                      'symbols: ' + ', '.join(f'{name} {100 * f:.1f} %'
+                                              for name, f in top.items()) + '.', '']
     if floors:
         lines += ['## Floors', '', '| floor | this run | |', '| --- | ---: | --- |']
         lines += [f'| {name} | {value} | {_met(ok)} |' for name, value, ok in floors]

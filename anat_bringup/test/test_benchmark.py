@@ -62,8 +62,13 @@ def test_quick_benchmark_runs_every_section(tmp_path):
         assert 'error' not in run, (mode, run)
         assert run['mcu_cycles_per_s'] > 0 and run['states_per_s'] > 0, run
         assert 0.0 < run['hub_load'] <= 1.0 and 0.0 < run['joint_load'] <= 1.0, run
-    assert '## 7. The C firmware under simavr' in (out / 'results.md').read_text()
+        # The profile's awake cycles add up to the load the harness counts from the
+        # sleeping ones, and the protocol and the SPI pass each take a part of them.
+        parts = run['hub_parts']
+        assert abs(sum(parts.values()) - run['hub_load']) < 0.002, (parts, run['hub_load'])
+        assert parts['protocol'] > 0.05 and parts['spi_pass'] > 0.05, parts
     text = (out / 'results.md').read_text()
+    assert '## 7. The C firmware under simavr' in text and "The hub's load by part" in text
     for heading in ('## 1.', '## 2.', '## 3.', '## 4.', '## 5.', '## 6.', '## Floors'):
         assert heading in text
     assert not leftover_processes('anat_bench_') and not leftover_processes('pingpong_cli')

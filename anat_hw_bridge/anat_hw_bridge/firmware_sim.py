@@ -10,7 +10,8 @@ opens the pty (its path is printed and linked at ``--link``) as it opens a real 
 serial port.
 
     anat_firmware_sim [--link PATH] [--mode lockstep|realtime] [--initial-positions Q..]
-                      [--step-us US] [--seed S] [--trace FILE] [--firmware-dir DIR]
+                      [--step-us US] [--seed S] [--trace FILE] [--profile FILE]
+                      [--firmware-dir DIR]
 
 ``--mode lockstep``: the harness runs until the hub has sent a STATE and waits for the
 host's next frame (deterministic: the same run gives the same bytes); ``realtime``:
@@ -189,6 +190,64 @@ def symbol_address(elf: Path, name: str) -> int:
     raise ConfigError(f'{elf} has no symbol {name}')
 
 
+def hub_profile(elf: Path, path: Path) -> dict[str, float]:
+    """A ``--profile`` file: the hub's cycles per code symbol, as fractions of all of them.
+
+    Each instruction address goes to the nearest code symbol at or before it (functions,
+    and the labels of the interrupts in assembly: hub_isr.S names their parts), so a
+    function the compiler inlined counts to its caller. Sorted, largest first; the
+    fractions add up to the hub's load.
+    """
+    nm = shutil.which('avr-nm')
+    if nm is None:
+        raise ConfigError('avr-nm not found: install gcc-avr (binutils-avr)')
+    listing = subprocess.run([nm, '--defined-only', str(elf)], check=True,
+                             capture_output=True, text=True).stdout
+    symbols = sorted((int(a, 16), name) for a, kind, name in
+                     (line.split() for line in listing.splitlines() if len(line.split()) == 3)
+                     if kind in 'tT' and not name.startswith(('__trampolines', '__ctors',
+                                                             '__dtors')))
+    starts = np.array([a for a, _ in symbols])
+    cycles: dict[str, int] = {}
+    total = 0
+    for line in path.read_text().splitlines():
+        address, count = line.split()
+        if address == 'total':
+            total = int(count)
+            continue
+        k = int(np.searchsorted(starts, int(address, 16), side='right')) - 1
+        name = symbols[k][1].split('.')[0] if k >= 0 else '?'  # on_frame.constprop.1
+        cycles[name] = cycles.get(name, 0) + int(count)
+    if total <= 0:
+        raise ValueError(f'{path}: no total (the harness did not end cleanly)')
+    return dict(sorted(((n, c / total) for n, c in cycles.items()), key=lambda x: -x[1]))
+
+
+#: The hub's code by what it does (hub.c, hub_isr.S): the PC link (PROTOCOL.md: the
+#: UART's interrupts and Timer1's poll of it, the frames' COBS and CRC-16, decoding and
+#: building them) and the joints' (the SPI pass: Timer1's entry and its SPI part, the
+#: exchanges' CRC-8, the commands out and the readings in). Anything else is 'other'.
+HUB_PARTS = {
+    'protocol': ('__vector_11', '__vector_12', 't1_uart', 'crc16', 'cobs_decode',
+                 'send_payload', 'on_frame', 'receive', 'send_state', 'send_nak',
+                 'send_fault', 'send_ident'),
+    'spi_pass': ('__vector_6', 't1_spi', 'crc8', 'build_commands', 'on_exchanged'),
+    'tick': ('__vector_3', 'on_tick'),
+}
+
+
+def hub_parts(profile: dict[str, float]) -> dict[str, float]:
+    """A :func:`hub_profile` summed by :data:`HUB_PARTS`; the parts add up to the load.
+
+    'other' is the rest: the main loop's wake-ups, the interrupt vectors' jumps.
+    """
+    parts = {part: 0.0 for part in (*HUB_PARTS, 'other')}
+    for name, fraction in profile.items():
+        part = next((p for p, names in HUB_PARTS.items() if name in names), 'other')
+        parts[part] += fraction
+    return parts
+
+
 def serve(plant: FirmwarePlant, from_harness: int, to_harness: int, dt: float) -> int:
     """Answer the harness's steps until it closes its pipe; the number of steps."""
     n = plant.anat.nq
@@ -229,6 +288,8 @@ def main(args: Sequence[str] | None = None) -> int:
                         help='physics step [us]: the duty averaged, the encoders replayed')
     parser.add_argument('--seed', type=int, default=0, help='of the current sensor noise')
     parser.add_argument('--trace', help='CSV, one row per step (the tests read it)')
+    parser.add_argument('--profile', help="the hub's awake cycles per instruction, written "
+                        'at the end (hub_profile reads it)')
     parser.add_argument('--firmware-dir', help='the firmware build (default: the source '
                         "tree's firmware/build, or ANAT_FIRMWARE_DIR)")
     options = parser.parse_args(args)
@@ -259,6 +320,8 @@ def main(args: Sequence[str] | None = None) -> int:
         command += ['--link', options.link]
     if options.trace:
         command += ['--trace', options.trace]
+    if options.profile:
+        command += ['--profile', options.profile]
     harness = subprocess.Popen(command, pass_fds=(to_harness_r, to_plant_w))
     os.close(to_harness_r)
     os.close(to_plant_w)

@@ -26,11 +26,12 @@ disabled until a fresh command arrives.
 
 realtime: joint_states is stamped with its arrival on this node's clock. lockstep: the
 MCU's tick is the time: /clock and the stamp are tick x period, one COMMAND answers
-each state once, and the last joint_states is published again when no command came for
-``lockstep_poll`` (a controller that missed it). The bridge then writes only COMMANDs
-after the handshake, so the MCU's input does not depend on the wall clock (a HEARTBEAT
-would take a seq, and the firmware's timing depends on the seq's bytes); a lone frame
-delimiter every ``lockstep_poll`` while it waits tells the MCU it is alive.
+each state once, and the last /clock and joint_states are published again when no
+command came for ``lockstep_poll`` (a controller that missed them, a node that joined).
+The bridge then writes only COMMANDs after the handshake, so the MCU's input does not
+depend on the wall clock (a HEARTBEAT would take a seq, and the firmware's timing
+depends on the seq's bytes); a lone frame delimiter every ``lockstep_poll`` while it
+waits tells the MCU it is alive.
 """
 
 from __future__ import annotations
@@ -459,10 +460,13 @@ class SerialBridgeNode(LifecycleNode):
                     and now_ns - self.last_poll_ns > poll_ns
                     and self.last_state_ns is not None
                     and now_ns - self.last_state_ns > poll_ns):
-                # Unanswered: the controller may have missed it (not yet subscribed).
-                # Published again here, not asked of the MCU: time waits for the answer.
+                # Unanswered: the controller may have missed it (not yet subscribed), and
+                # a node that joined since has no time yet: both published again here,
+                # not asked of the MCU (time waits for the answer).
                 self.last_poll_ns = now_ns
                 self.counts['republished'] += 1
+                if self.clock_pub is not None:
+                    self.clock_pub.publish(self.clock_msg)
                 self.state_pub.publish(self.state_msg)
             if now_ns - self.last_write_ns > poll_ns:
                 self._keep_alive()

@@ -19,6 +19,9 @@
 #include "proto.h"
 
 #define N ANAT_JOINTS
+/* Kept a function of its own, so that a profile (anat_firmware_sim --profile) names it;
+ * each runs at most once a frame or a tick, so the call costs nothing that counts. */
+#define NAMED __attribute__((noinline))
 #define SPI_LINK_LOST 3 /* bad replies in a row: the joint's link is lost (FAULT 3) */
 
 static const drive_t DRIVES[N] PROGMEM = ANAT_DRIVES;
@@ -30,9 +33,13 @@ uint8_t tx_ring[TX_SIZE];
 volatile uint8_t tx_head, tx_tail;
 volatile uint16_t rx_overflows, states_dropped; /* counters, for a debugger */
 
-/* The frame being received (COBS-stuffed) and the payload of the one being sent. */
-static uint8_t frame[PROTO_MAX_FRAME];
-static uint8_t frame_len, discarding;
+/* The frame being received, decoded as its bytes come (COBS: block_left bytes of the
+ * block remain), and the payload of the one being sent. */
+static uint8_t frame[PROTO_MAX_PAYLOAD];
+static uint8_t frame_len, block_left, rx_flags;
+#define RX_STARTED 0x01 /* a byte came since the last delimiter */
+#define RX_ZERO_DUE 0x02 /* the block ended short of 254 bytes: a zero before the next */
+#define RX_DISCARDING 0x04 /* over PROTO_MAX_PAYLOAD: up to the next delimiter */
 static uint8_t payload[PROTO_MAX_PAYLOAD];
 static uint8_t seq; /* of the frames sent */
 
@@ -45,8 +52,10 @@ static uint32_t last_command_tick;
 static uint8_t commanded; /* a COMMAND came since power-up */
 
 /* The SPI pass of a tick: what goes to each joint, what came back. */
-uint8_t spi_tx[N * SPI_FRAME];
-uint8_t spi_rx[N * SPI_FRAME];
+/* What goes to each joint, then what came back (spi_rx): one array, so that the pass's
+ * interrupt stores a reply byte at a fixed displacement from the command byte. */
+uint8_t spi_tx[2 * N * SPI_FRAME];
+#define spi_rx (spi_tx + N * SPI_FRAME)
 volatile uint8_t spi_k, spi_left, spi_ss, spi_wait, spi_busy;
 volatile uint32_t pass_tick; /* the tick whose SYNC the running pass follows */
 volatile uint8_t pass_seq; /* the command seq the pass carries */
@@ -63,8 +72,10 @@ static uint8_t known_counts[N]; /* a good count came from joint j */
 /* [counts] the most a joint moves in a tick: 8192 counts a ms is 20 m/s on the carriage,
  * 126 rad/s on a module. */
 #define MAX_COUNT_STEP 8192
-static int32_t joint_count[N];
-static int16_t joint_velocity[N], joint_current[N];
+/* Each joint's last good readings as the STATE carries them (count i32, velocity i16,
+ * current i16, little endian): bytes 1-8 of its reply, copied as they came. */
+#define READINGS 8
+static uint8_t readings[N][READINGS];
 volatile uint8_t work; /* W_* of hub_shared.h */
 
 /* The tick: SYNC (the joints sample now), then the pass, paced by Timer1. */
@@ -171,7 +182,7 @@ static void send_ident(void)
     send_payload((uint8_t)(p - payload));
 }
 
-static void send_state(void)
+NAMED static void send_state(void)
 {
     uint8_t *p = payload;
     *p++ = T_STATE;
@@ -189,12 +200,8 @@ static void send_state(void)
     *p++ = (uint8_t)((enabled ? ST_ENABLED : 0) | (estop ? ST_ESTOP : 0)
                      | (watchdog ? ST_WATCHDOG : 0) | (faults ? ST_FAULT : 0));
     *p++ = faults;
-    for (uint8_t j = 0; j < N; j++) {
-        put_u32(p, (uint32_t)joint_count[j]);
-        put_u16(p + 4, (uint16_t)joint_velocity[j]);
-        put_u16(p + 6, (uint16_t)joint_current[j]);
-        p += 8;
-    }
+    memcpy(p, readings, sizeof readings);
+    p += sizeof readings;
     if (!send_payload((uint8_t)(p - payload)))
         states_dropped++; /* the UART is still busy with the last one */
 }
@@ -208,9 +215,9 @@ static uint8_t known_before_handshake(uint8_t type)
            || type == T_FAULT || type == T_NAK;
 }
 
-static void on_frame(uint8_t *buf, uint8_t len)
+/* A decoded frame of plen bytes (type .. CRC), or -1 when its COBS was broken. */
+NAMED static void on_frame(uint8_t *buf, int16_t plen)
 {
-    int16_t plen = cobs_decode(buf, len);
     if (plen < 4) {
         send_nak(NAK_LENGTH, 0, 0); /* not COBS, or too short for a header and a CRC */
         return;
@@ -287,24 +294,48 @@ static void on_frame(uint8_t *buf, uint8_t len)
     }
 }
 
-/* Bytes from the ring into frames; a run over PROTO_MAX_FRAME is discarded (resync). */
-static void receive(void)
+/* Bytes from the ring into frames, COBS-decoded in the same pass (one loop over each
+ * byte, not a copy and a decode); a frame over PROTO_MAX_PAYLOAD decoded bytes is
+ * discarded up to the next delimiter (a resync); a lone delimiter is no frame. */
+NAMED static void receive(void)
 {
-    while (rx_tail != rx_head) {
-        uint8_t b = rx_ring[rx_tail];
-        rx_tail = (uint8_t)((rx_tail + 1) & (RX_SIZE - 1));
+    uint8_t tail = rx_tail, len = frame_len, left = block_left;
+    uint8_t flags = rx_flags; /* RX_* below: kept in a register over the loop */
+    uint8_t *out = frame + len;
+    while (tail != rx_head) {
+        uint8_t b = rx_ring[tail];
+        tail = (uint8_t)((tail + 1) & (RX_SIZE - 1));
         if (b == 0) {
-            if (!discarding && frame_len)
-                on_frame(frame, frame_len);
-            frame_len = 0;
-            discarding = 0;
-        } else if (!discarding) {
-            if (frame_len >= PROTO_MAX_FRAME)
-                discarding = 1;
-            else
-                frame[frame_len++] = b;
+            rx_tail = tail; /* its room back to the interrupt before the work */
+            if ((flags & (RX_STARTED | RX_DISCARDING)) == RX_STARTED)
+                on_frame(frame, left ? -1 : (int16_t)(out - frame)); /* cut short: broken */
+            out = frame;
+            left = flags = 0;
+            continue;
         }
+        if (flags & RX_DISCARDING)
+            continue;
+        flags |= RX_STARTED;
+        if (left) {
+            left--;
+        } else { /* a code byte: the block's length, and the zero the last one ended with */
+            left = (uint8_t)(b - 1);
+            uint8_t due = flags & RX_ZERO_DUE;
+            flags = (uint8_t)(b == 0xFF ? flags & ~RX_ZERO_DUE : flags | RX_ZERO_DUE);
+            if (!due)
+                continue;
+            b = 0;
+        }
+        if (out == frame + PROTO_MAX_PAYLOAD) {
+            flags |= RX_DISCARDING;
+            continue;
+        }
+        *out++ = b;
     }
+    rx_tail = tail;
+    frame_len = (uint8_t)(out - frame);
+    block_left = left;
+    rx_flags = flags;
 }
 
 /* The joints' commands for the next passes. Written only while no pass runs (else at
@@ -330,7 +361,7 @@ static void build_commands(void)
 }
 
 /* The tick, after its interrupt: the watchdog. */
-static void on_tick(void)
+NAMED static void on_tick(void)
 {
     uint32_t now = now_ticks();
     uint8_t stale = !commanded || now - last_command_tick >= ANAT_TIMEOUT_TICKS;
@@ -342,12 +373,11 @@ static void on_tick(void)
     }
 }
 
-static void on_exchanged(void)
+NAMED static void on_exchanged(void)
 {
     for (uint8_t j = 0; j < N; j++) {
         uint8_t *r = spi_rx + j * SPI_FRAME;
-        int32_t count = (int32_t)get_u32(r + 1);
-        int32_t step = count - joint_count[j];
+        int32_t step = (int32_t)(get_u32(r + 1) - get_u32(readings[j]));
         /* A reply is good when its CRC-8 holds and (once a count is known) the count moved
          * by what a joint can in a tick: a corrupted frame passes a CRC-8 once in 256. */
         uint8_t plausible = !known_counts[j] || (step <= MAX_COUNT_STEP && step >= -MAX_COUNT_STEP);
@@ -364,9 +394,7 @@ static void on_exchanged(void)
             faults |= (uint8_t)_BV(j);
             send_fault(FAULT_ENCODER, j, 0);
         }
-        joint_count[j] = count;
-        joint_velocity[j] = (int16_t)get_u16(r + 5);
-        joint_current[j] = (int16_t)get_u16(r + 7);
+        memcpy(readings[j], r + 1, READINGS);
     }
     applied_seq = done_seq;
     if (commands_changed)

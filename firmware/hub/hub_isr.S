@@ -19,6 +19,11 @@
 #include "hub_shared.h"
 
 #define IO(reg) _SFR_IO_ADDR(reg)
+/* The replies' offset from the commands in spi_tx (hub.c), within an LDD's reach. */
+#define SPI_RX_OFFSET (ANAT_JOINTS * SPI_FRAME)
+#if SPI_RX_OFFSET > 63
+#error "spi_rx is beyond an LDD displacement from spi_tx: more joints need another layout"
+#endif
 
 /* One received byte (in r25) into the ring; W_FRAME on a delimiter or a half-full ring.
  * Uses r24, r30, r31. */
@@ -37,12 +42,10 @@
     sbci r24, 0xFF
     sts  rx_overflows + 1, r24
     rjmp 3f
-1:  push r24
-    ldi  r31, 0
+1:  ldi  r31, 0
     subi r30, lo8(-(rx_ring))
     sbci r31, hi8(-(rx_ring))
     st   Z, r25
-    pop  r24
     sts  rx_head, r24
     tst  r25                     /* a delimiter: a frame for the main loop */
     breq 2f
@@ -84,6 +87,7 @@ TIMER1_COMPA_vect:
     push r25
     push r30
     push r31
+t1_uart:
 0:  sbis IO(UCSRA), RXC          /* the UART in and out, polled: their interrupts are */
     rjmp 4f                      /* off during the pass (one interrupt, not three); */
     in   r25, IO(UDR)            /* every byte the receive FIFO holds */
@@ -92,7 +96,9 @@ TIMER1_COMPA_vect:
 4:  sbis IO(UCSRA), UDRE
     rjmp 5f
     TX_SEND
-5:  lds  r24, spi_wait
+5:
+t1_spi:                          /* the pass (a label of its own: a profile names it) */
+    lds  r24, spi_wait
     tst  r24
     breq 1f
     dec  r24                     /* the joints latch their readings after SYNC */
@@ -108,42 +114,38 @@ TIMER1_COMPA_vect:
     lds  r24, spi_tx
     out  IO(SPDR), r24
     rjmp 9f
-1:  lds  r30, spi_k              /* a byte is in: store it */
+1:  lds  r24, spi_k              /* a byte is in: store it (spi_rx follows spi_tx) */
+    mov  r30, r24
     ldi  r31, 0
-    in   r25, IO(SPDR)
-    subi r30, lo8(-(spi_rx))
-    sbci r31, hi8(-(spi_rx))
-    st   Z, r25
-    lds  r30, spi_k
-    inc  r30
-    sts  spi_k, r30
-    lds  r24, spi_left
-    dec  r24
-    sts  spi_left, r24
-    breq 2f
-    ldi  r31, 0                  /* the next byte of this joint */
     subi r30, lo8(-(spi_tx))
-    sbci r31, hi8(-(spi_tx))
-    ld   r24, Z
+    sbci r31, hi8(-(spi_tx))     /* Z: spi_tx + k */
+    in   r25, IO(SPDR)
+    std  Z + SPI_RX_OFFSET, r25  /* spi_rx[k] */
+    inc  r24
+    sts  spi_k, r24
+    lds  r25, spi_left
+    dec  r25
+    sts  spi_left, r25
+    breq 2f
+    ldd  r24, Z + 1              /* the next byte of this joint */
     out  IO(SPDR), r24
     rjmp 9f
-2:  lds  r24, spi_ss             /* this joint is done: deselect it */
-    in   r25, IO(PORTA)
-    or   r25, r24
-    out  IO(PORTA), r25
-    cpi  r30, ANAT_JOINTS * SPI_FRAME
+2:  lds  r25, spi_ss             /* this joint is done: deselect it */
+    in   r24, IO(PORTA)
+    or   r24, r25
+    out  IO(PORTA), r24
+    lds  r24, spi_k
+    cpi  r24, ANAT_JOINTS * SPI_FRAME
     brsh 3f
-    lsl  r24                     /* select the next joint, send its first byte */
-    sts  spi_ss, r24
-    com  r24
-    and  r25, r24
-    out  IO(PORTA), r25
+    lsl  r25                     /* select the next joint, send its first byte */
+    sts  spi_ss, r25
+    com  r25
+    in   r24, IO(PORTA)
+    and  r24, r25
+    out  IO(PORTA), r24
     ldi  r24, SPI_FRAME
     sts  spi_left, r24
-    ldi  r31, 0
-    subi r30, lo8(-(spi_tx))
-    sbci r31, hi8(-(spi_tx))
-    ld   r24, Z
+    ldd  r24, Z + 1
     out  IO(SPDR), r24
     rjmp 9f
 3:  in   r24, IO(TIMSK)          /* the pass is over */

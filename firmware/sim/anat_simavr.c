@@ -28,7 +28,11 @@
  * scale (silicon: 1024) compensated.
  *
  * At the end (SIGINT, SIGTERM, or the plant's pipe closing) it prints one line,
- * `anat_simavr: {json}`, with the cycles run, each core's load and the lag.
+ * `anat_simavr: {json}`, with the cycles run, each core's load and the lag; with
+ * --profile FILE it writes the hub's awake cycles per instruction address (the cycles
+ * each step ran less those it slept: they add up to the load), a line `ADDRESS CYCLES`
+ * each (hex byte address, decimal; an interrupt's entry counts to the instruction it
+ * interrupted), then `total CYCLES` (firmware_sim.hub_profile reads it).
  */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -68,6 +72,7 @@
  * as a robot's does, so that the firmware's watchdog acts. A live bridge polls with
  * HEARTBEAT while it waits for its controller. */
 #define HOST_SILENCE_S 2.0
+#define PROFILE_WORDS 8192 /* the ATmega16's 16 KiB of flash */
 
 typedef struct joint_t {
     avr_t *avr;
@@ -103,6 +108,7 @@ static struct {
     int hello_pending; /* a HELLO went in and its answer (IDENT or NAK) has not come out */
     uint64_t boot; /* [cycles] the firmwares' start-up: no host byte reaches them before */
     FILE *trace;
+    uint64_t *profile; /* the hub's awake cycles per word address, or NULL */
     int plant_in, plant_out;
     /* The pty. */
     int master;
@@ -699,13 +705,14 @@ static void usage(void)
             "usage: anat_simavr --hub ELF --joint ELF --joints N --plant-in FD --plant-out FD\n"
             "                   [--link PATH] [--mode lockstep|realtime] [--step-us US]\n"
             "                   [--quantum CYCLES] [--count-addr ADDR] [--trace FILE]\n"
-            "                   [--status-addr ADDR]\n");
+            "                   [--status-addr ADDR] [--profile FILE]\n");
     exit(2);
 }
 
 int main(int argc, char **argv)
 {
     const char *hub_elf = NULL, *joint_elf = NULL, *link = NULL, *trace = NULL;
+    const char *profile = NULL;
     uint32_t step_us = 250;
     H.n = 0;
     H.quantum = 16;
@@ -717,7 +724,8 @@ int main(int argc, char **argv)
         {"hub", 1, 0, 'h'}, {"joint", 1, 0, 'j'}, {"joints", 1, 0, 'n'},
         {"link", 1, 0, 'l'}, {"mode", 1, 0, 'm'}, {"step-us", 1, 0, 's'},
         {"quantum", 1, 0, 'q'}, {"plant-in", 1, 0, 'i'}, {"plant-out", 1, 0, 'o'},
-        {"count-addr", 1, 0, 'c'}, {"trace", 1, 0, 't'}, {"status-addr", 1, 0, 'S'}, {0, 0, 0, 0}};
+        {"count-addr", 1, 0, 'c'}, {"trace", 1, 0, 't'}, {"status-addr", 1, 0, 'S'},
+        {"profile", 1, 0, 'P'}, {0, 0, 0, 0}};
     int c;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         switch (c) {
@@ -737,6 +745,7 @@ int main(int argc, char **argv)
         case 'c': H.count_addr = (uint16_t)strtoul(optarg, NULL, 0); break;
         case 'S': H.status_addr = (uint16_t)strtoul(optarg, NULL, 0); break;
         case 't': trace = optarg; break;
+        case 'P': profile = optarg; break;
         default: usage();
         }
     }
@@ -752,6 +761,12 @@ int main(int argc, char **argv)
     signal(SIGPIPE, SIG_IGN);
     if (trace && !(H.trace = fopen(trace, "w")))
         die("cannot write %s", trace);
+    FILE *profile_file = NULL;
+    if (profile) {
+        if (!(profile_file = fopen(profile, "w")))
+            die("cannot write %s", profile);
+        H.profile = calloc(PROFILE_WORDS, sizeof *H.profile);
+    }
 
     /* The hub. */
     H.hub = make_core(hub_elf, "hub");
@@ -829,7 +844,12 @@ int main(int argc, char **argv)
         for (int k = 0; k <= H.n; k++) {
             avr_t *avr = H.cores[k];
             while (avr->cycle < target) {
+                avr_flashaddr_t pc = avr->pc;
+                avr_cycle_count_t was = avr->cycle;
+                uint64_t slept = H.sleep_cycles[k];
                 int st = avr_run(avr);
+                if (k == 0 && H.profile && pc / 2 < PROFILE_WORDS) /* awake, as the load */
+                    H.profile[pc / 2] += (avr->cycle - was) - (H.sleep_cycles[k] - slept);
                 if (st == cpu_Done || st == cpu_Crashed)
                     die("core %d stopped (state %d) at cycle %llu", k, st,
                         (unsigned long long)avr->cycle);
@@ -912,6 +932,13 @@ int main(int argc, char **argv)
     printf("]");
     printf("}\n");
     fflush(stdout);
+    if (profile_file) {
+        for (uint32_t w = 0; w < PROFILE_WORDS; w++)
+            if (H.profile[w])
+                fprintf(profile_file, "%x %llu\n", w * 2, (unsigned long long)H.profile[w]);
+        fprintf(profile_file, "total %llu\n", (unsigned long long)H.hub->cycle);
+        fclose(profile_file);
+    }
     if (H.trace)
         fclose(H.trace);
     if (H.link[0])
