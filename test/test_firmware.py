@@ -22,7 +22,13 @@ from mcu_endpoints import ANAT, Host, endpoint, harness_figures, states, torque_
 
 from anat_hw_bridge import protocol as p
 from anat_hw_bridge.actuator import Actuator, anat_drives
-from anat_hw_bridge.firmware_sim import command_loss, command_loss_failures, firmware_dir
+from anat_hw_bridge.firmware_sim import (
+    TRACE_COLUMNS,
+    command_loss,
+    command_loss_failures,
+    firmware_dir,
+    read_trace,
+)
 from anat_hw_bridge.firmware_table import TABLE_PATH, table_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,6 +145,7 @@ def scripted_run(tmp_path: Path, commands: int = 150) -> tuple[bytes, str, dict]
     return received, trace.read_text(), harness_figures(tmp_path / 'firmware.log')
 
 
+
 #: [N, N.m] joint 1 against gravity, the modules a little: a duty of 799, 4, -2, 2, -1
 #: levels of 4000 (none near a half level).
 TORQUES = np.array([62.784, 0.05, -0.0301, 0.0199, -0.0099])
@@ -156,16 +163,17 @@ def test_lockstep_is_deterministic_and_the_firmware_follows_the_chain(tmp_path):
     second = scripted_run(tmp_path / 'b')
     assert hashlib.sha256(first[0]).hexdigest() == hashlib.sha256(second[0]).hexdigest()
     assert first[1] == second[1]
-    rows = np.array([[float(v) for v in line.split(',')] for line in first[1].splitlines()])
     n = ANAT.nq
-    cols = rows[:, 1:].reshape(len(rows), n, 8)  # per joint: fw, replayed, plant, duty,
-    fw, replayed, plant = cols[:, :, 0], cols[:, :, 1], cols[:, :, 2]  # OCR1A, DIR, COM,
-    assert np.array_equal(fw, replayed)  # status
+    cols = read_trace(tmp_path / 'a' / 'trace.csv')[1]  # the text compared above
+    fw, replayed, plant, ocr, direction, com = (
+        cols[:, :, TRACE_COLUMNS.index(name)] for name in
+        ('firmware_count', 'replayed_count', 'plant_count', 'ocr1a', 'dir', 'com1a1'))
+    assert np.array_equal(fw, replayed)
     assert np.array_equal(replayed[1:], plant[:-1])  # each step replays the last's count
     assert sum(first[2]['encoder_overruns']) == 0
     chain = Actuator(anat_drives(ANAT.prismatic()))
     levels = np.round(chain.duty(TORQUES, np.zeros(n)) * chain.levels).astype(int)
-    ocr, direction, com = cols[-1, :, 4], cols[-1, :, 5], cols[-1, :, 6]
+    ocr, direction, com = ocr[-1], direction[-1], com[-1]
     read = np.where(com > 0, (ocr + 1) * np.where(direction > 0, -1, 1), 0).astype(int)
     assert list(read) == list(levels), (read, levels)
     assert list(levels) == [799, 4, -2, 2, -1]

@@ -14,7 +14,13 @@ import yaml
 
 from anat_description.model import load_model
 from anat_hw_bridge.actuator import Actuator, anat_drives
-from anat_hw_bridge.firmware_sim import command_loss, command_loss_failures, harness_figures
+from anat_hw_bridge.firmware_sim import (
+    TRACE_COLUMNS,
+    command_loss,
+    command_loss_failures,
+    harness_figures,
+    read_trace,
+)
 
 from ros_helpers import HERE, experiment, kill, new_domain_id, node_args, started, stop, wait_for
 
@@ -37,25 +43,26 @@ def test_lockstep_through_the_firmware_tracks_the_rectangle_the_same_twice(tmp_p
         run, metrics = experiment(out, new_domain_id(), '--mode', 'lockstep', '--plant',
                                   'firmware', bag=k == 0, timeout=600.0)
         assert run.returncode == 0, run.stdout + run.stderr
-        runs.append((out, metrics, np.loadtxt(out / 'firmware_trace.csv', delimiter=',')))
-    out, metrics, rows = runs[0]
+        runs.append((out, metrics, read_trace(out / 'firmware_trace.csv')))
+    out, metrics, (t, cols) = runs[0]
     assert metrics['plant'] == 'firmware' and metrics['control_rate_hz'] == 1000.0
     assert max(metrics['max_abs_joint_error_rad']) < 0.075, metrics
     assert metrics['ticks'] == metrics['expected_ticks']
-    cols = rows[:, 1:].reshape(len(rows), -1, 8)
-    assert np.array_equal(cols[:, :, 0], cols[:, :, 1])  # firmware count == replayed
-    assert np.array_equal(cols[1:, :, 1], cols[:-1, :, 2])  # replayed == plant's
+    fw, replayed, plant = (cols[:, :, TRACE_COLUMNS.index(name)] for name in
+                           ('firmware_count', 'replayed_count', 'plant_count'))
+    assert np.array_equal(fw, replayed)
+    assert np.array_equal(replayed[1:], plant[:-1])  # each step replays the last's count
     figures = harness_figures((out / 'logs' / 'anat_firmware_sim.log').read_text())
     assert sum(figures['encoder_overruns']) == 0, figures
     assert (out / 'bag' / 'metadata.yaml').exists() and (out / 'report.md').exists()
-    _, again, rows_again = runs[1]
+    _, again, (t_again, cols_again) = runs[1]
     for key in ('max_abs_joint_error_rad', 'rms_joint_error_rad', 'max_workspace_error_m',
                 'rms_workspace_error_m', 'ticks'):
         assert again[key] == metrics[key], (key, again[key], metrics[key])
-    steps = min(len(rows), len(rows_again))
-    # Column 0: the step's end [cycles of the 16 MHz clock].
-    assert rows[steps - 1, 0] / 16e6 > metrics['duration_s'], (steps, metrics['duration_s'])
-    assert np.array_equal(rows[:steps], rows_again[:steps])
+    steps = min(len(t), len(t_again))
+    assert t[steps - 1] > metrics['duration_s'], (steps, metrics['duration_s'])
+    assert np.array_equal(t[:steps], t_again[:steps])
+    assert np.array_equal(cols[:steps], cols_again[:steps])
 
 
 def test_killing_the_bridge_mid_run_every_joint_holds_within_its_timeout(tmp_path):

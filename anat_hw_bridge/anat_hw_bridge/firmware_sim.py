@@ -177,16 +177,22 @@ def firmware_dir(given: str | None) -> Path:
     return folder
 
 
-def symbol_address(elf: Path, name: str) -> int:
-    """The SRAM address of ``name`` in ``elf`` (avr-nm), as simavr's data space has it."""
+def symbols(elf: Path) -> list[tuple[int, str, str]]:
+    """``elf``'s defined symbols (avr-nm): (address, kind, name) each."""
     nm = shutil.which('avr-nm')
     if nm is None:
         raise ConfigError('avr-nm not found: install gcc-avr (binutils-avr)')
-    out = subprocess.run([nm, str(elf)], check=True, capture_output=True, text=True).stdout
-    for line in out.splitlines():
-        parts = line.split()
-        if len(parts) == 3 and parts[2] == name:
-            return int(parts[0], 16) & 0xFFFF
+    out = subprocess.run([nm, '--defined-only', str(elf)], check=True, capture_output=True,
+                         text=True).stdout
+    return [(int(a, 16), kind, name) for a, kind, name in
+            (line.split() for line in out.splitlines() if len(line.split()) == 3)]
+
+
+def symbol_address(elf: Path, name: str) -> int:
+    """The SRAM address of ``name`` in ``elf``, as simavr's data space has it."""
+    for address, _, symbol in symbols(elf):
+        if symbol == name:
+            return address & 0xFFFF
     raise ConfigError(f'{elf} has no symbol {name}')
 
 
@@ -198,16 +204,10 @@ def hub_profile(elf: Path, path: Path) -> dict[str, float]:
     function the compiler inlined counts to its caller. Sorted, largest first; the
     fractions add up to the hub's load.
     """
-    nm = shutil.which('avr-nm')
-    if nm is None:
-        raise ConfigError('avr-nm not found: install gcc-avr (binutils-avr)')
-    listing = subprocess.run([nm, '--defined-only', str(elf)], check=True,
-                             capture_output=True, text=True).stdout
-    symbols = sorted((int(a, 16), name) for a, kind, name in
-                     (line.split() for line in listing.splitlines() if len(line.split()) == 3)
-                     if kind in 'tT' and not name.startswith(('__trampolines', '__ctors',
-                                                             '__dtors')))
-    starts = np.array([a for a, _ in symbols])
+    code = sorted((a, name) for a, kind, name in symbols(elf)
+                  if kind in 'tT' and not name.startswith(('__trampolines', '__ctors',
+                                                           '__dtors')))
+    starts = np.array([a for a, _ in code])
     cycles: dict[str, int] = {}
     total = 0
     for line in path.read_text().splitlines():
@@ -216,7 +216,7 @@ def hub_profile(elf: Path, path: Path) -> dict[str, float]:
             total = int(count)
             continue
         k = int(np.searchsorted(starts, int(address, 16), side='right')) - 1
-        name = symbols[k][1].split('.')[0] if k >= 0 else '?'  # on_frame.constprop.1
+        name = code[k][1].split('.')[0] if k >= 0 else '?'  # on_frame.constprop.1
         cycles[name] = cycles.get(name, 0) + int(count)
     if total <= 0:
         raise ValueError(f'{path}: no total (the harness did not end cleanly)')

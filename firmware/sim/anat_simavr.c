@@ -284,6 +284,18 @@ static void flush_out(void)
     H.out_len = 0; /* what the pty had no room for is lost (a receiver overrun) */
 }
 
+#define FRAME_COPY (PROTO_MAX_FRAME + 2)
+
+/* A stuffed frame (delimiter included) decoded into payload (FRAME_COPY bytes): its
+ * length, or -1 when it is none. */
+static int16_t decoded(const uint8_t *frame, size_t len, uint8_t *payload)
+{
+    if (len < 2 || len > FRAME_COPY)
+        return -1;
+    memcpy(payload, frame, len);
+    return cobs_decode(payload, (uint8_t)(len - 1));
+}
+
 static void on_hub_byte(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     (void)irq;
@@ -294,11 +306,10 @@ static void on_hub_byte(struct avr_irq_t *irq, uint32_t value, void *param)
         H.frame[H.frame_len++] = b;
     if (b != 0)
         return;
-    uint8_t copy[sizeof H.frame];
+    uint8_t copy[FRAME_COPY];
     size_t len = H.frame_len;
-    memcpy(copy, H.frame, len);
     H.frame_len = 0;
-    int16_t plen = len > 1 ? cobs_decode(copy, (uint8_t)(len - 1)) : -1;
+    int16_t plen = decoded(H.frame, len, copy);
     if (plen >= 4 && copy[0] == T_IDENT && H.hello_pending)
         H.state_sent = 0; /* lockstep stops at the first STATE after it, as the emulator */
     if (plen >= 4 && (copy[0] == T_IDENT || copy[0] == T_NAK))
@@ -597,21 +608,15 @@ static void open_pty(const char *link)
 /* The type of a stuffed frame (delimiter included), or 0 when it is not one. */
 static uint8_t frame_type(const uint8_t *frame, size_t len)
 {
-    uint8_t copy[PROTO_MAX_FRAME + 2];
-    if (len < 2 || len > sizeof copy)
-        return 0;
-    memcpy(copy, frame, len);
-    return cobs_decode(copy, (uint8_t)(len - 1)) >= 4 ? copy[0] : 0;
+    uint8_t payload[FRAME_COPY];
+    return decoded(frame, len, payload) >= 4 ? payload[0] : 0;
 }
 
 static int is_heartbeat(const uint8_t *frame, size_t len)
 {
-    uint8_t copy[PROTO_MAX_FRAME + 2];
-    if (len < 2 || len > sizeof copy)
-        return 0;
-    memcpy(copy, frame, len);
-    int16_t plen = cobs_decode(copy, (uint8_t)(len - 1));
-    return plen == 4 && copy[0] == T_HEARTBEAT && crc16(copy, 2) == get_u16(copy + 2);
+    uint8_t payload[FRAME_COPY];
+    return decoded(frame, len, payload) == 4 && payload[0] == T_HEARTBEAT
+           && crc16(payload, 2) == get_u16(payload + 2);
 }
 
 /* The host's bytes, whole frames to the hub (a run too long for a frame passes as it
@@ -765,7 +770,8 @@ int main(int argc, char **argv)
     if (profile) {
         if (!(profile_file = fopen(profile, "w")))
             die("cannot write %s", profile);
-        H.profile = calloc(PROFILE_WORDS, sizeof *H.profile);
+        if (!(H.profile = calloc(PROFILE_WORDS, sizeof *H.profile)))
+            die("no memory for the profile");
     }
 
     /* The hub. */
