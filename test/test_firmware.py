@@ -207,8 +207,9 @@ def test_killing_the_host_mid_run_every_joint_holds_within_its_timeout(tmp_path)
     its commands take to reach the last joint (the pass that follows the one under way
     when the watchdog trips, and the joint's place in it).
 
-    The harness takes a host silent for 2 s for gone and lets time run on at the wall
-    clock's pace, as a robot's does; the trace shows each joint's status per step.
+    The harness takes the host for gone when its end of the pty closes (as the process
+    dies) and lets time run on at the wall clock's pace, as a robot's does; the trace
+    shows each joint's status per step.
     """
     trace = tmp_path / 'trace.csv'
     script = tmp_path / 'host.py'
@@ -229,7 +230,7 @@ def test_killing_the_host_mid_run_every_joint_holds_within_its_timeout(tmp_path)
             host.kill()
             host.wait()
             log.close()
-        # 2 s to take it for gone, then MCU time at the wall clock's pace (or slower, on a
+        # Gone as its pty closed, then MCU time at the wall clock's pace (or slower, on a
         # loaded machine): wait for 0.6 s of it in the trace (a row each 250 us step).
         rows_at_kill = len(trace.read_text().splitlines())
         deadline = time.monotonic() + 120.0

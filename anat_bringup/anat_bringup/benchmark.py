@@ -485,7 +485,10 @@ def firmware_run(folder: Path, mode: str, seconds: float) -> dict[str, Any]:
         figures = harness_figures(log_path.read_text())
         hub = hub_profile(firmware_dir(None) / 'hub.elf', profile)
     except (ValueError, OSError, AnatError) as exc:
-        return {'error': str(exc)}
+        tail = '\n'.join(line for line in log_path.read_text(errors='replace').splitlines()
+                         if not line.startswith('TIMER:'))[-600:]
+        return {'error': f'{exc} (anat_firmware_sim exited with {proc.returncode}; the end '
+                f'of its log:\n{tail})'}
     cores = len(figures['load'])
     return {'mode': mode, 'cores': cores, 'states_per_s': states / elapsed,
             'simulated_s': figures['seconds'], 'wall_s': figures['wall_s'],

@@ -7,7 +7,12 @@ motors -> encoders -> back.
 from __future__ import annotations
 
 import json
+import os
+import signal
+import threading
+import time
 from contextlib import ExitStack
+from pathlib import Path
 
 import numpy as np
 import yaml
@@ -25,6 +30,42 @@ from anat_hw_bridge.firmware_sim import (
 from ros_helpers import HERE, experiment, kill, new_domain_id, node_args, started, stop, wait_for
 
 
+def _loop_pid(out: Path) -> int | None:
+    """The pid of the run's process that holds the bridge node, or None.
+
+    Its command line names the node and the run's folder.
+    """
+    for entry in Path('/proc').iterdir():
+        try:
+            line = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except (OSError, ValueError):
+            continue
+        if 'anat_serial_bridge' in line and str(out) in line and 'graph_cli' in line:
+            return int(entry.name)
+    return None
+
+
+def _stall_the_bridge(out: Path, seconds: float, stalled: list[float]) -> None:
+    """SIGSTOP the run's bridge process for ``seconds`` of wall clock, 2 s into its trace.
+
+    SIGCONT always follows. Appends the MCU time [s] the trace had reached.
+    """
+    trace = out / 'firmware_trace.csv'
+    deadline = time.monotonic() + 300.0
+    while time.monotonic() < deadline:
+        rows = len(trace.read_text().splitlines()) if trace.exists() else 0
+        pid = _loop_pid(out)
+        if rows >= 8000 and pid is not None:  # a row each 250 us
+            os.kill(pid, signal.SIGSTOP)
+            try:
+                time.sleep(seconds)
+            finally:
+                os.kill(pid, signal.SIGCONT)
+            stalled.append(rows * 250e-6)
+            return
+        time.sleep(0.2)
+
+
 def test_lockstep_through_the_firmware_tracks_the_rectangle_the_same_twice(tmp_path):
     """``anat_experiment --plant firmware``, lockstep, the default rectangle, twice.
 
@@ -33,17 +74,27 @@ def test_lockstep_through_the_firmware_tracks_the_rectangle_the_same_twice(tmp_p
     applies a command two ticks after the state it answers, where the emulator in
     lockstep applies it at once). Every tick came; at every physics step of the run the
     firmware's encoder count is the plant's; the harness replayed every edge; the bag and
-    the figures are there as with the other plants. A second run, on another domain and
-    at another machine load, gives the same errors and, over the experiment, the same
-    trace of every joint MCU, step for step (the runs end where each graph stopped).
+    the figures are there as with the other plants. A second run, on another domain, at
+    another machine load and with its bridge's process stopped (SIGSTOP) for 3 s
+    mid-motion, as a loaded machine may stall one, gives the same errors and, over the
+    experiment, the same trace of every joint MCU, step for step (the runs end where each
+    graph stopped): lockstep time waits for a live host however long it takes.
     """
-    runs = []
+    runs, stalled = [], []
     for k in range(2):
         out = tmp_path / f'run{k}'
-        run, metrics = experiment(out, new_domain_id(), '--mode', 'lockstep', '--plant',
-                                  'firmware', bag=k == 0, timeout=600.0)
+        staller = threading.Thread(target=_stall_the_bridge, args=(out, 3.0, stalled))
+        if k == 1:
+            staller.start()
+        try:
+            run, metrics = experiment(out, new_domain_id(), '--mode', 'lockstep', '--plant',
+                                      'firmware', bag=k == 0, timeout=600.0)
+        finally:
+            if k == 1:
+                staller.join()
         assert run.returncode == 0, run.stdout + run.stderr
         runs.append((out, metrics, read_trace(out / 'firmware_trace.csv')))
+    assert stalled and 2.0 <= stalled[0] < metrics['duration_s'], stalled  # mid-motion
     out, metrics, (t, cols) = runs[0]
     assert metrics['plant'] == 'firmware' and metrics['control_rate_hz'] == 1000.0
     assert max(metrics['max_abs_joint_error_rad']) < 0.075, metrics
@@ -70,8 +121,8 @@ def test_killing_the_bridge_mid_run_every_joint_holds_within_its_timeout(tmp_pat
 
     The firmware under simavr in lockstep, the bridge node on its pty, and a stand-in
     controller answering each joint_states with joint 1's weight (62.8 N) and no torque
-    on the modules. After 400 answered states the bridge is killed: the harness takes
-    the silent host for gone after 2 s and lets time run on at the wall clock's pace; the
+    on the modules. After 400 answered states the bridge is killed: the harness takes the
+    host for gone as its pty closes and lets time run on at the wall clock's pace; the
     hub's watchdog trips after 100 ms of MCU time and every joint takes its command-loss
     reaction (``hold``) within 3 ms more; joint 1 moves less than 1 mm.
     """
@@ -96,7 +147,7 @@ def test_killing_the_bridge_mid_run_every_joint_holds_within_its_timeout(tmp_pat
         wait_for(lambda: 'answering' in answering.read_text(), 180.0,
                  'the bridge to carry 400 answered states')
         kill(bridge)
-        # 2 s to take it for gone, then MCU time at the wall clock's pace (or slower, on a
+        # Gone as its pty closed, then MCU time at the wall clock's pace (or slower, on a
         # loaded machine): wait for 0.6 s of it in the trace (a row each 250 us step).
         rows_at_kill = len(trace.read_text().splitlines())
         wait_for(lambda: len(trace.read_text().splitlines()) >= rows_at_kill + 2400, 120.0,

@@ -655,14 +655,18 @@ def test_infeasible_rectangles_are_refused_before_motion(tmp_path, mode, rectang
 
     The IK checks the whole plan (workspace_plan) before it integrates any of it; the
     command exits with code 3 and the reason, which names the joint, the limit and the
-    time; no metrics (nothing ran).
+    time; no metrics (nothing ran). In real time at the rate the machine has room for
+    (realtime_rate): the loop's processes run first (SCHED_FIFO) and, at 1 kHz on cores
+    several times slower than usual, leave the IK too little to come up in the test's
+    time (a CI run timed out at 120 s).
     """
     domain = new_domain_id()
     params = tmp_path / 'rectangle.yaml'
     params.write_text(json.dumps({'/**/anat_rectangle_trajectory': {
         'ros__parameters': rectangle}}))
+    rate = [] if mode == 'lockstep' else ['--rate', str(realtime_rate(1000.0, 'processes'))]
     result, metrics = experiment(tmp_path / 'run', domain, '--mode', mode, '--layout',
-                                 'processes', '--params', str(params), timeout=120.0)
+                                 'processes', '--params', str(params), *rate, timeout=120.0)
     assert result.returncode == 3, result.stderr
     assert not metrics
     assert 'trajectory refused before motion: ' + reason in result.stderr, result.stderr

@@ -322,16 +322,25 @@ def main(args: Sequence[str] | None = None) -> int:
         command += ['--trace', options.trace]
     if options.profile:
         command += ['--profile', options.profile]
-    harness = subprocess.Popen(command, pass_fds=(to_harness_r, to_plant_w))
-    os.close(to_harness_r)
-    os.close(to_plant_w)
+    started: list[subprocess.Popen] = []
+    stopping = False
 
     def _stop(*_: object) -> None:
-        if harness.poll() is None:
-            harness.send_signal(signal.SIGTERM)
+        # Installed before the harness starts: a SIGTERM at any moment ends it cleanly
+        # (it prints its figures), never this process alone.
+        nonlocal stopping
+        stopping = True
+        if started and started[0].poll() is None:
+            started[0].send_signal(signal.SIGTERM)
 
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
+    harness = subprocess.Popen(command, pass_fds=(to_harness_r, to_plant_w))
+    started.append(harness)
+    os.close(to_harness_r)
+    os.close(to_plant_w)
+    if stopping:
+        _stop()
     try:
         serve(plant, to_plant_r, to_harness_w, options.step_us * 1e-6)
     finally:

@@ -15,10 +15,12 @@
  * --mode lockstep: deterministic. Time runs until the hub has sent a STATE, then
  * waits for the host's next frame (a HEARTBEAT is answered with that STATE again,
  * without time passing, as the emulator does); a frame that brings no STATE within
- * 10 ms (a NAK, anything before the handshake) waits again. A host silent for 2 s of
- * wall clock is gone (a bridge waiting for its controller polls): time then runs on,
- * paced to the wall clock, as a robot's does, until a host speaks again. --mode realtime: paced
- * to the wall clock in 100 us chunks, the lag reported.
+ * 10 ms (a NAK, anything before the handshake) waits again. However long a live host
+ * takes, time waits for it (a process stalled for seconds on a loaded machine changes
+ * nothing in the run); a host is gone when it closes the pty (a process that dies
+ * closes it): time then runs on, paced to the wall clock, as a robot's does, until a
+ * host speaks again. --mode realtime: paced to the wall clock in 100 us chunks, the lag
+ * reported; there too a host is gone when it closes the pty.
  *
  * The fixes of the firmware notes (simavr 1.6): the clock and the voltages set by
  * hand; a no-op sleep callback (no wall-clock pacing), bounded by a timer each
@@ -68,10 +70,6 @@
 #define OUT_QUEUE 8192
 #define IO_EVERY_CYCLES 1600 /* 100 us: the pty and the wall clock */
 #define LOCKSTEP_QUIET_CYCLES (ANAT_F_CPU / 100) /* 10 ms without a STATE: wait again */
-/* [s] a host silent this long (wall clock) is gone: lockstep time then runs on, paced,
- * as a robot's does, so that the firmware's watchdog acts. A live bridge polls with
- * HEARTBEAT while it waits for its controller. */
-#define HOST_SILENCE_S 2.0
 #define PROFILE_WORDS 8192 /* the ATmega16's 16 KiB of flash */
 
 typedef struct joint_t {
@@ -103,7 +101,7 @@ static struct {
     uint32_t quantum, step_cycles;
     uint16_t count_addr; /* enc_count in a joint's SRAM (for the trace) */
     uint16_t status_addr; /* its drive status (JS_*), 0: none */
-    uint64_t host_gone_cycle; /* when the host first went silent (0: never) */
+    uint64_t host_gone_cycle; /* when a host first closed the pty (0: never) */
     uint64_t injected_at; /* [cycles] the host's last bytes went to the hub */
     int hello_pending; /* a HELLO went in and its answer (IDENT or NAK) has not come out */
     uint64_t boot; /* [cycles] the firmwares' start-up: no host byte reaches them before */
@@ -113,9 +111,12 @@ static struct {
     /* The pty. */
     int master;
     char link[512];
-    int slave; /* kept open: without it a read of the master fails (EIO) */
-    int host_present, host_seen; /* a host is talking; one ever did */
-    double host_heard; /* [s] wall clock of its last bytes */
+    char slave_name[256];
+    /* This end of the slave, held while no host is there (without it a read of the
+     * master fails, EIO, and poll reports a hang-up); -1 while a host holds it, so that
+     * the host closing it is a hang-up on the master: the host is gone. */
+    int slave;
+    int host_present, host_seen; /* a host holds the pty and has spoken; one ever did */
     /* Host -> hub bytes, fed at the UART's byte time. */
     uint8_t host_q[HOST_QUEUE];
     size_t host_head, host_tail;
@@ -585,7 +586,7 @@ static void physics_step(uint64_t cycle)
 static void open_pty(const char *link)
 {
     int slave;
-    char name[256];
+    char *name = H.slave_name;
     if (openpty(&H.master, &slave, name, NULL, NULL) != 0)
         die("openpty: %s", strerror(errno));
     struct termios t;
@@ -668,6 +669,17 @@ static int host_bytes(const uint8_t *data, size_t len, int waiting)
     return spoke;
 }
 
+/* The host closed the pty (its last descriptor of the slave): it is gone. This end
+ * takes the slave again, which ends the hang-up, until the next host speaks. */
+static void host_hung_up(void)
+{
+    if (H.host_present && !H.host_gone_cycle)
+        H.host_gone_cycle = H.hub->cycle;
+    H.host_present = 0;
+    if (H.slave < 0 && (H.slave = open(H.slave_name, O_RDWR | O_NOCTTY)) < 0)
+        die("reopen %s: %s", H.slave_name, strerror(errno));
+}
+
 /* Read what the host sent, waiting up to timeout_us for it. */
 static int service_pty(long timeout_us, int waiting)
 {
@@ -679,21 +691,22 @@ static int service_pty(long timeout_us, int waiting)
             return 0;
         die("poll: %s", strerror(errno));
     }
-    double now = wall_now();
-    if (H.host_present && now - H.host_heard > HOST_SILENCE_S) {
-        H.host_present = 0; /* the host went silent: gone (a live one polls) */
-        if (!H.host_gone_cycle)
-            H.host_gone_cycle = H.hub->cycle;
-    }
     int spoke = 0;
     if (p.revents & POLLIN) {
         uint8_t buf[4096];
         ssize_t got = read(H.master, buf, sizeof buf);
         if (got > 0) {
             H.host_present = H.host_seen = 1;
-            H.host_heard = now;
+            if (H.slave >= 0) { /* the host holds the slave now: its close is a hang-up */
+                close(H.slave);
+                H.slave = -1;
+            }
             spoke = host_bytes(buf, (size_t)got, waiting);
+        } else if (got < 0 && errno == EIO) {
+            host_hung_up();
         }
+    } else if (p.revents & POLLHUP) {
+        host_hung_up();
     }
     return spoke;
 }
@@ -949,7 +962,8 @@ int main(int argc, char **argv)
         fclose(H.trace);
     if (H.link[0])
         unlink(H.link);
-    close(H.slave);
+    if (H.slave >= 0)
+        close(H.slave);
     close(H.master);
     return 0;
 }
