@@ -428,12 +428,15 @@ def run_serial(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
     """Section 6: the link alone, then the closed loop through it.
 
     The link at each of SERIAL_RUNS (medians over repeats); the loop through the bridge
-    and the emulator (ideal chain) in real time at 500 and 1000 Hz.
+    and the emulator (ideal chain) in real time at 500 and 1000 Hz (the quick variant: at
+    QUICK_LOOP_RATE and 500 Hz; on a loaded CI machine, 7 x slower than quiet, 500 Hz
+    never tracked and 1 kHz did not finish).
     """
     lap = 2.0 if quick else 8.0
+    rates = (QUICK_LOOP_RATE, 500.0) if quick else (500.0, 1000.0)
     loops = {f'{rate:g}': loop_figures(experiment(
         folder, domains, 'realtime', 'composed', rate, lap, '--plant', 'emulator',
-        '--actuators', 'ideal')) for rate in (500.0, 1000.0)}
+        '--actuators', 'ideal')) for rate in rates}
     return {'link': link_runs(quick, folder), 'closed_loop': loops}
 
 
