@@ -138,6 +138,11 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
                               and 'hierarchical control' in s['message'])
                 steps = effort_steps(follow, tracked, time.monotonic(), rate)
                 assert np.all(steps <= bound), (k, steps)
+            # Joint 1 off its lower stop (0.22-0.30 m on this lap): with 'zero' a stall of
+            # the loop before the kill lets it fall onto the stop (a CI run: 0.25 m to 0
+            # while the new controller heard no states), and there it cannot fall further.
+            wait_for(lambda: min(joint1_after(follow, time.monotonic() - 0.3, time.monotonic())
+                                 or [0.0]) > 0.1, 30.0, f'joint 1 off its lower stop (kill {k})')
             t_kill = kill(controller)
             time.sleep(1.2)
             before = joint1_after(follow, t_kill - 0.1, t_kill)
