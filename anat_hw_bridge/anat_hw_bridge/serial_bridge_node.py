@@ -178,8 +178,12 @@ class SerialBridgeNode(LifecycleNode):
     def _connect(self) -> None:
         """Open, HELLO, wait for IDENT, check it; start the reader. Raises on failure."""
         cfg = self.config
+        # Lockstep has no wall-clock deadline: pyserial raises 'Write timeout' when this
+        # process stalls mid-write past write_timeout, even with every byte written (a CI
+        # run: a 3 s stall became a link loss and a reconnect, and the run changed).
         port = serial.serial_for_url(cfg.port, baudrate=cfg.baud_rate,
-                                     timeout=cfg.read_timeout, write_timeout=0.1)
+                                     timeout=cfg.read_timeout,
+                                     write_timeout=None if self.lockstep else 0.1)
         try:
             port.reset_input_buffer()
             decoder = p.FrameDecoder(None)
