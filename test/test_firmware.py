@@ -145,7 +145,6 @@ def scripted_run(tmp_path: Path, commands: int = 150) -> tuple[bytes, str, dict]
     return received, trace.read_text(), harness_figures(tmp_path / 'firmware.log')
 
 
-
 #: [N, N.m] joint 1 against gravity, the modules a little: a duty of 799, 4, -2, 2, -1
 #: levels of 4000 (none near a half level).
 TORQUES = np.array([62.784, 0.05, -0.0301, 0.0199, -0.0099])

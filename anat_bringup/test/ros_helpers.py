@@ -144,8 +144,8 @@ def probe(domain_id: int, *args: str, timeout: float = 60.0) -> subprocess.Compl
     return run([str(HERE / 'ros_probe.py'), *args], domain_id, timeout)
 
 
-def leftover_processes(marker: str) -> list[str]:
-    """Command lines of running processes that mention ``marker`` (a run's folder)."""
+def processes_mentioning(marker: str) -> list[tuple[int, str]]:
+    """(pid, command line) of each running process whose command line has ``marker``."""
     found = []
     for cmdline in Path('/proc').glob('[0-9]*/cmdline'):
         try:
@@ -153,8 +153,13 @@ def leftover_processes(marker: str) -> list[str]:
         except OSError:
             continue
         if marker in args:
-            found.append(args)
+            found.append((int(cmdline.parent.name), args))
     return found
+
+
+def leftover_processes(marker: str) -> list[str]:
+    """Command lines of running processes that mention ``marker`` (a run's folder)."""
+    return [args for _, args in processes_mentioning(marker)]
 
 
 # The follow probe's lines (ros_probe.py follow) ----------------------------------

@@ -20,6 +20,7 @@ import yaml
 from anat_description.model import load_model
 from anat_hw_bridge.actuator import Actuator, anat_drives
 from anat_hw_bridge.firmware_sim import (
+    F_CPU,
     TRACE_COLUMNS,
     command_loss,
     command_loss_failures,
@@ -27,41 +28,39 @@ from anat_hw_bridge.firmware_sim import (
     read_trace,
 )
 
-from ros_helpers import HERE, experiment, kill, new_domain_id, node_args, started, stop, wait_for
-
-
-def _loop_pid(out: Path) -> int | None:
-    """The pid of the run's process that holds the bridge node, or None.
-
-    Its command line names the node and the run's folder.
-    """
-    for entry in Path('/proc').iterdir():
-        try:
-            line = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
-        except (OSError, ValueError):
-            continue
-        if 'anat_serial_bridge' in line and str(out) in line and 'graph_cli' in line:
-            return int(entry.name)
-    return None
+from ros_helpers import (
+    HERE,
+    experiment,
+    kill,
+    new_domain_id,
+    node_args,
+    processes_mentioning,
+    started,
+    stop,
+    wait_for,
+)
 
 
 def _stall_the_bridge(out: Path, seconds: float, stalled: list[float]) -> None:
     """SIGSTOP the run's bridge process for ``seconds`` of wall clock, 2 s into its trace.
 
-    SIGCONT always follows. Appends the MCU time [s] the trace had reached.
+    The process is the one whose command line names the bridge node and the run's
+    folder. SIGCONT always follows. Appends the MCU time [s] the trace had reached.
     """
     trace = out / 'firmware_trace.csv'
     deadline = time.monotonic() + 300.0
     while time.monotonic() < deadline:
-        rows = len(trace.read_text().splitlines()) if trace.exists() else 0
-        pid = _loop_pid(out)
-        if rows >= 8000 and pid is not None:  # a row each 250 us
-            os.kill(pid, signal.SIGSTOP)
+        lines = trace.read_text().splitlines() if trace.exists() else []
+        reached = int(lines[-2].split(',')[0]) / F_CPU if len(lines) > 1 else 0.0  # whole
+        pids = [pid for pid, args in processes_mentioning(str(out))
+                if 'graph_cli' in args and 'anat_serial_bridge' in args]
+        if reached >= 2.0 and pids:
+            os.kill(pids[0], signal.SIGSTOP)
             try:
                 time.sleep(seconds)
             finally:
-                os.kill(pid, signal.SIGCONT)
-            stalled.append(rows * 250e-6)
+                os.kill(pids[0], signal.SIGCONT)
+            stalled.append(reached)
             return
         time.sleep(0.2)
 

@@ -257,7 +257,7 @@ def test_realtime_processes_layout_at_250hz(tmp_path):
     # tick of the cores at 5-8 x its quiet time) joint 5 tracked 0.029 and 0.105 rad.
     errors = metrics['max_abs_joint_error_rad']
     print('largest tracking error [m, rad]:', errors)
-    if metrics['loop']['on_time_fraction'] >= 0.9:
+    if loop['on_time_fraction'] >= 0.9:
         assert errors[0] < 0.005 and max(errors) < 0.075, metrics
 
 
