@@ -2,7 +2,8 @@
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
-PACKAGES := anat_description anat_ros_util anat_trajectory anat_hw_bridge anat_control anat_bringup
+PACKAGES := anat_description anat_ros_util anat_trajectory anat_hw_bridge anat_control \
+	anat_bringup anat_experiment anat_bench
 OUT ?= out
 
 .PHONY: help setup run offline test lint bench urdf params clean toolchain firmware

@@ -3,7 +3,7 @@
 <package format="3">
   <name>anat_bringup</name>
   <version>0.1.0</version>
-  <description>The ANAT graph defined once: anat_experiment, the launch file, the offline loop, metrics, benchmark and the graph tests.</description>
+  <description>The ANAT graph defined once: its nodes, processes and parameters, anat_graph (nodes composed into one process), the launch file, graph-level configs and the parameter docs.</description>
   <maintainer email="dev@anat.invalid">ANAT developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,16 +13,7 @@
   <exec_depend>anat_control</exec_depend>
   <exec_depend>anat_hw_bridge</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>trajectory_msgs</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <!-- rosbags (bags without rosbag2) is on PyPI only: requirements.txt installs it. -->
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

@@ -19,20 +19,12 @@ setup(
     zip_safe=False,
     maintainer='ANAT developers',
     maintainer_email='dev@anat.invalid',
-    description='The ANAT graph defined once: experiment, launch, offline loop, benchmark, '
-                'bags (record, play, report).',
+    description='The ANAT graph defined once: its nodes, processes and parameters, the '
+                'launch file, anat_graph.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'anat_experiment = anat_bringup.experiment_cli:main',
             'anat_graph = anat_bringup.graph_cli:main',
-            'anat_pingpong = anat_bringup.pingpong_cli:main',
-            'anat_offline_sim = anat_bringup.simulation:main',
-            'anat_benchmark = anat_bringup.benchmark:main',
-            'anat_record = anat_bringup.record_cli:main',
-            'anat_report = anat_bringup.report:main',
-            'anat_play = anat_bringup.play_cli:main',
-            'anat_compare = anat_bringup.compare:main',
         ],
     },
 )

@@ -18,6 +18,9 @@
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
+  <!-- The tests close loops on the mock plant's core along the rectangle. -->
+  <test_depend>anat_trajectory</test_depend>
+  <test_depend>anat_hw_bridge</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -23,5 +23,9 @@ setup(
         'console_scripts': [
             'anat_urdf = anat_description.urdf_builder:main',
         ],
+        # The robot's test fixtures (anat, anat_full, rng) for every package's tests.
+        'pytest11': [
+            'anat_description = anat_description.testing',
+        ],
     },
 )

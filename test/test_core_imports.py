@@ -21,6 +21,10 @@ ALLOWED = {
     'anat_hw_bridge': {'anat_description', 'anat_ros_util'},
     'anat_bringup': {'anat_description', 'anat_ros_util', 'anat_trajectory', 'anat_control',
                      'anat_hw_bridge'},
+    'anat_experiment': {'anat_description', 'anat_ros_util', 'anat_trajectory',
+                        'anat_control', 'anat_hw_bridge', 'anat_bringup'},
+    'anat_bench': {'anat_description', 'anat_ros_util', 'anat_trajectory', 'anat_control',
+                   'anat_hw_bridge', 'anat_bringup', 'anat_experiment'},
 }
 #: The toolbox's rclpy adapters; every other module outside nodes and CLIs is pure.
 ROS_TOOLBOX = {'qos.py', 'node_params.py', 'diagnostics.py', 'node_main.py', 'executors.py'}
@@ -86,6 +90,32 @@ def test_package_xml_declares_what_it_imports(package):
     for path in modules(package):
         used |= (imported_modules(path) & set(ALLOWED)) - {package}
     assert declared & set(ALLOWED) == used
+
+
+def package_tests(package: str) -> list[Path]:
+    """The Python files of a package's own test/ folder."""
+    return sorted((ROOT / package / 'test').glob('*.py'))
+
+
+@pytest.mark.parametrize('package', sorted(ALLOWED))
+def test_package_tests_import_only_the_package_and_its_dependencies(package):
+    """A package's tests import it and what its package.xml names (exec or test), no more.
+
+    So `colcon test` of one package, which sees only its dependencies, can run them.
+    """
+    pkg = parse_package(str(ROOT / package / 'package.xml'))
+    declared = {d.name for d in pkg.exec_depends + pkg.test_depends} | {package}
+    assert package_tests(package), f'{package}/test holds no test'
+    for path in package_tests(package):
+        used = imported_modules(path) & set(ALLOWED)
+        assert used <= declared, f'{path.relative_to(ROOT)} imports {sorted(used - declared)}'
+
+
+def test_the_root_suite_spans_packages():
+    """Root test/ keeps what spans packages: the imports, packaging, specs, the MCU suite."""
+    names = {p.name for p in (ROOT / 'test').glob('test_*.py')}
+    assert names == {'test_core_imports.py', 'test_packaging.py', 'test_params.py',
+                     'test_mcu_conformance.py', 'test_mcu_emulator.py', 'test_firmware.py'}
 
 
 def test_description_has_no_middleware_dependency():

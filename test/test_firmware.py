@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcu_endpoints import ANAT, Host, endpoint, harness_figures, states, torque_counts
 
 from anat_hw_bridge import protocol as p
 from anat_hw_bridge.actuator import Actuator, anat_drives
@@ -30,6 +29,8 @@ from anat_hw_bridge.firmware_sim import (
     read_trace,
 )
 from anat_hw_bridge.firmware_table import TABLE_PATH, table_text
+
+from mcu_endpoints import ANAT, Host, endpoint, harness_figures, states, torque_counts
 
 ROOT = Path(__file__).resolve().parents[1]
 FLASH, SRAM = 16 * 1024, 1024  # [bytes] the ATmega16's

@@ -16,6 +16,9 @@ import time
 import numpy as np
 import pytest
 from cobs import cobs
+
+from anat_hw_bridge import protocol as p
+
 from mcu_endpoints import (
     ANAT,
     ENDPOINTS,
@@ -26,8 +29,6 @@ from mcu_endpoints import (
     states,
     torque_counts,
 )
-
-from anat_hw_bridge import protocol as p
 
 pytestmark = pytest.mark.parametrize('kind', ENDPOINTS)
 

@@ -8,9 +8,9 @@ import subprocess
 import sys
 import time
 
-from mcu_endpoints import ANAT, Host, endpoint, gravity, joint1, torque_counts
-
 from anat_hw_bridge import protocol as p
+
+from mcu_endpoints import ANAT, Host, endpoint, gravity, joint1, torque_counts
 
 
 def test_lockstep_one_tick_per_command_over_a_pty(tmp_path):

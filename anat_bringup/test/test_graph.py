@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import yaml
 
-from anat_bringup.experiment_cli import choose_domain_id
 from anat_bringup.graph import (
     CONTROLLER,
     IK,
@@ -98,17 +97,6 @@ def test_plan_refuses_bad_choices():
         plan_graph('lockstep', rate=0.0)
     with pytest.raises(ConfigError, match='laps = 0 must be >= 1'):
         plan_graph('lockstep', laps=0)
-
-
-def test_domain_id_comes_from_the_option_the_environment_or_is_picked():
-    """--domain-id wins, then an exported ROS_DOMAIN_ID; only without both is one picked."""
-    assert choose_domain_id(7, {'ROS_DOMAIN_ID': '9'}) == (7, False)
-    assert choose_domain_id(None, {'ROS_DOMAIN_ID': '9'}) == (9, False)
-    domain, picked = choose_domain_id(None, {})
-    assert picked and 10 <= domain < 100
-    assert choose_domain_id(None, {'ROS_DOMAIN_ID': ' '})[1]
-    with pytest.raises(ConfigError, match="ROS_DOMAIN_ID = 'x' must be an integer"):
-        choose_domain_id(None, {'ROS_DOMAIN_ID': 'x'})
 
 
 class _Config:

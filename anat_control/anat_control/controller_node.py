@@ -32,12 +32,11 @@ from std_msgs.msg import Bool, Header
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import JointTrajectory
 
+from anat_control.controller_core import ControllerCore, resume_blend
 from anat_control.controller_params import CONTROLLER_SPEC, ControllerConfig
-from anat_control.laws import TorqueOutput, make_law
 from anat_control.reference_check import KINDS as REFUSAL_KINDS
 from anat_control.reference_check import JointLimits, screen_points
-from anat_control.safe_state import DriveEcho, ResumeBlend, SafeState, limit_step
-from anat_control.soft_limits import SoftLimits
+from anat_control.safe_state import DriveEcho
 from anat_control.tick_policy import ControllerTickPolicy, Tick, TickKind
 from anat_description.errors import InvalidInput
 from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
@@ -59,31 +58,20 @@ class ControllerNode(Node):
         self.params = NodeParameters(self, CONTROLLER_SPEC)
         self.anat = model_from_values(self.params.values)
         self.config = self.params.require(lambda c: c.for_joints(self.anat.nq))
-        self.output = TorqueOutput(make_law(self.config.controller, self.anat.model,
-                                            self.config.gains), self.anat.model)
         model = self.anat.model
+        self.core = ControllerCore(model, self.config.pipeline())
         self.policy = ControllerTickPolicy(
             self.anat.nq, self.config.mode, int(self.config.state_timeout * 1e9),
             int(self.config.reference_timeout * 1e9), self.config.trigger,
-            ResumeBlend(np.asarray(model.velocityLimit), self.config.blend_time))
-        self.safe = SafeState(model, self.config.hold, self.config.safe_ramp,
-                              1.0 / self.config.rate)
-        self.max_step = self.config.max_torque_step * np.asarray(model.effortLimit)
-        self.soft = SoftLimits(model, self.config.soft_limits)
-        self.period_ns = int(round(1e9 / self.config.rate))
+            resume_blend(model, self.config.pipeline()))
         self.soft_report = RecentReport()  # what the soft limits bound last
         self.lost_reported = False  # whether the current loss of joint_states was reported
         self.applied_msg: JointState | None = None  # the newest accepted joint_states
         # [N, N.m] the last command sent; None before the first and after a lost state
         self.last_tau: np.ndarray | None = None
         self.last_sent_ns = 0  # [ns] steady clock, when last_tau was sent
-        # HOLD: the step bound still binds after the ramp (released once it does not)
-        self.hold_catching_up = False
         self.echo = DriveEcho(np.asarray(model.effortLimit))  # the drive applies ours?
         self.params.on_change(self._apply)
-        # Warm the law's first-call paths (buffers, Pinocchio's pool) before the loop.
-        neutral = self.anat.neutral()
-        self.output.compute(neutral, neutral * 0.0, neutral, neutral * 0.0, neutral * 0.0)
         self.fk_data = self.anat.model.createData()
         self.names = list(self.anat.joint_names)
         self.counts = {'ticks': 0, 'holds': 0, 'no_state': 0, 'saturated': 0, 'drive_acted': 0,
@@ -125,8 +113,7 @@ class ControllerNode(Node):
     def _apply(self, config: ControllerConfig) -> None:
         """Post-set: the new gains and timeouts take effect from the next tick."""
         self.config = config
-        self.output = TorqueOutput(make_law(config.controller, self.anat.model, config.gains),
-                                   self.anat.model)
+        self.core.set_law(config.controller, config.gains)
         self.policy.set_timeouts(int(config.state_timeout * 1e9),
                                  int(config.reference_timeout * 1e9))
         self.queue_lag.limit_ns = int(config.max_state_lag * 1e9)
@@ -283,33 +270,24 @@ class ControllerNode(Node):
         # time in lockstep (where the wall-clock pace is the plant's to report).
         self.monitor.tick((steady_ns() if self.config.mode == 'realtime'
                            else tick.t_ns) * 1e-9)
-        q, v, ref = tick.q, tick.v, tick.reference
+        q, v = tick.q, tick.v
         try:
-            if tick.kind is TickKind.HOLD:
-                torque = self._safe_torque(tick)
-            else:
-                self.safe.leave()
-                command = self.output.compute(q, v, ref.q, ref.v, ref.a)
-                self.counts['saturated'] += int(command.saturated.any())
-                torque, bound = self.soft.apply(q, v, command.tau)
-                if bound is not None:
-                    self._soft_limited(q, v, bound)
+            # After a gap (no command of ours acts) the step is bounded from the effort
+            # the drive reports applying: its own hold acted meanwhile.
+            result = self.core.step(tick, self._acting(), self._applied)
         except InvalidInput as exc:
             self._refuse('invalid', 1, f'no command: {exc}')
             return
-        if (tick.kind is TickKind.TRACK or self.safe.ramping(tick.t_ns)
-                or self.hold_catching_up):
-            # The step bound holds tracking and the safe state's stop and ramp-in; the
-            # hold's feedback is not rate-limited once it holds (a slew-limited PD
-            # limit-cycles), but only from a tick where the bound no longer binds, so
-            # that handing over to it steps no more than the bound either (a drive that
-            # took over mid-stop had left the command 160 N from the hold's at the
-            # ramp's end). After a gap (no command of ours acts) the step is bounded
-            # from the effort the drive reports applying: its own hold acted meanwhile.
-            limited = limit_step(torque, self._acting(), self.max_step)
-            self.hold_catching_up = (tick.kind is TickKind.HOLD
-                                     and not np.array_equal(limited, torque))
-            torque = limited
+        torque = result.tau
+        self.counts['saturated'] += int(result.saturated)
+        if result.soft_bound is not None:
+            self._soft_limited(q, v, result.soft_bound)
+        if result.entered_hold:
+            self.counts['holds'] += 1
+            why = ('emergency stop' if tick.reason == 'emergency_stop'
+                   else 'no fresh joint_reference')
+            self.get_logger().warning(f'{why}: safe hold at the measured position '
+                                      '(a controlled stop, then gravity + PD), ramped in')
         self.counts['ticks'] += 1
         self.last_tau = torque
         self.last_sent_ns = steady_ns()
@@ -339,31 +317,11 @@ class ControllerNode(Node):
         self.counts['soft_limited'] += 1
         now = steady_ns()
         if self.throttle.allow('soft_limits', now) or self.soft_report.message is None:
-            what = self.soft.describe(q, v, bound, self.names)
+            what = self.core.soft.describe(q, v, bound, self.names)
             self.get_logger().warning(what)
             self.soft_report.note(what, now)
         else:
             self.soft_report.note(self.soft_report.message, now)
-
-    def _safe_torque(self, tick: Tick) -> np.ndarray:
-        """The safe state's torque [N, N.m]: entered (ramp from the last command) once."""
-        assert tick.q is not None and tick.v is not None
-        if not (np.isfinite(tick.q).all() and np.isfinite(tick.v).all()):
-            raise InvalidInput('joint_states has non-finite values')
-        if tick.entered_hold or not self.safe.active:
-            self.counts['holds'] += 1
-            # Ramp from what acts: our last command, or after a gap or a restart what
-            # the drive reports applying (its own hold), so the hold steps no more than
-            # the bound; with neither, the full hold at once.
-            start = self._acting()
-            if start is None:
-                start = self._applied()
-            self.safe.enter(tick.t_ns, tick.q, start, tick.v, self.max_step, self.period_ns)
-            why = ('emergency stop' if tick.reason == 'emergency_stop'
-                   else 'no fresh joint_reference')
-            self.get_logger().warning(f'{why}: safe hold at the measured position '
-                                      '(a controlled stop, then gravity + PD), ramped in')
-        return self.safe.torque(tick.t_ns, tick.q, tick.v)
 
     def _acting(self) -> np.ndarray | None:
         """The torque [N, N.m] acting on the robot now, as far as this node knows.

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
+from anat_control.controller_core import PipelineConfig
 from anat_control.hierarchical import HierarchicalConfig
 from anat_control.laws import LAWS
 from anat_control.soft_limits import SoftLimitConfig
@@ -42,6 +43,8 @@ class ControllerConfig:
     max_torque_step: float = 0.02  # fraction of each effort limit, per command
     soft_limits: SoftLimitConfig = SoftLimitConfig()
     max_state_lag: float = 0.01  # [s] longest wait of a joint_states in the queue answered
+    resume_blend: bool = True  # re-enter tracking through the blend (off: not for hardware)
+    step_limit: bool = True  # bound the command's step (off: not for hardware)
 
     def __post_init__(self) -> None:
         """Check the fields; raise ConfigError naming field, value and rule."""
@@ -69,24 +72,39 @@ class ControllerConfig:
         """Return the config with gains checked against ``n`` active joints."""
         return replace(self, gains=self.gains.for_joints(n))
 
+    def pipeline(self) -> PipelineConfig:
+        """The law and the protective stages, as :class:`ControllerCore` takes them."""
+        return PipelineConfig(controller=self.controller, gains=self.gains, rate=self.rate,
+                              resume_blend=self.resume_blend, blend_time=self.blend_time,
+                              step_limit=self.step_limit,
+                              max_torque_step=self.max_torque_step,
+                              soft_limits=self.soft_limits, hold=self.hold,
+                              safe_ramp=self.safe_ramp)
+
 
 def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
     """Build the validated config from every parameter's value."""
     gains = HierarchicalConfig(tuple(float(k) for k in values['kp']),
                                tuple(float(k) for k in values['kd']))
-    return ControllerConfig(str(values['controller']), gains, float(values['rate']),
-                            str(values['mode']), str(values['trigger']),
-                            float(values['reference_timeout']),
-                            float(values['state_timeout']), str(values['frame_id']),
-                            float(values['stamp_tolerance']), float(values['safe_ramp']),
-                            float(values['blend_time']),
-                            hold_from_values(values),
-                            float(values['max_torque_step']),
-                            SoftLimitConfig(bool(values['soft_limits']),
-                                            float(values['soft_limit_margin']),
-                                            float(values['soft_limit_k_position']),
-                                            float(values['soft_limit_k_velocity'])),
-                            float(values['max_state_lag']))
+    soft_limits = SoftLimitConfig(enabled=bool(values['soft_limits']),
+                                  margin=float(values['soft_limit_margin']),
+                                  k_position=float(values['soft_limit_k_position']),
+                                  k_velocity=float(values['soft_limit_k_velocity']))
+    return ControllerConfig(controller=str(values['controller']), gains=gains,
+                            rate=float(values['rate']), mode=str(values['mode']),
+                            trigger=str(values['trigger']),
+                            reference_timeout=float(values['reference_timeout']),
+                            state_timeout=float(values['state_timeout']),
+                            frame_id=str(values['frame_id']),
+                            stamp_tolerance=float(values['stamp_tolerance']),
+                            safe_ramp=float(values['safe_ramp']),
+                            blend_time=float(values['blend_time']),
+                            hold=hold_from_values(values),
+                            max_torque_step=float(values['max_torque_step']),
+                            soft_limits=soft_limits,
+                            max_state_lag=float(values['max_state_lag']),
+                            resume_blend=bool(values['resume_blend']),
+                            step_limit=bool(values['torque_step_limit']))
 
 
 _G = HierarchicalConfig()
@@ -129,13 +147,21 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
                   'reference on re-entry into tracking [s]; longer when the offset needs '
                   'it (its speed stays within half the velocity limit)', 1e-3, 60.0,
                   read_only=True),
+        ParamSpec('resume_blend', True, 'enter and re-enter tracking through the blend from '
+                  'the measured state (false: the law meets the whole error at once, the '
+                  "paper's raw law; not for hardware: a start off the reference steps the "
+                  'torque)', read_only=True),
         *hold_params("the safe hold's"),
         ParamSpec('max_torque_step', 0.02, 'largest change of the command from one to the '
                   "next, as a fraction of each joint's effort limit (5 N on joint 1)", 1e-4,
                   2.0, read_only=True),
+        ParamSpec('torque_step_limit', True, 'bound each command within max_torque_step of '
+                  'the torque acting (false: unbounded steps; not for hardware)',
+                  read_only=True),
         ParamSpec('soft_limits', _S.enabled, 'bound the command by the soft joint-position '
                   "limits and the URDF velocity limits (ros_control's soft-limit law, on the "
-                  'joint accelerations the command causes)', read_only=True),
+                  'joint accelerations the command causes; false: not for hardware)',
+                  read_only=True),
         ParamSpec('soft_limit_margin', _S.margin, "the soft limits lie this fraction of each "
                   "joint's range inside the URDF limits", 0.0, 0.49, read_only=True),
         ParamSpec('soft_limit_k_position', _S.k_position, 'k_p of the soft-limit law: '

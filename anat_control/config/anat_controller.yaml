@@ -36,13 +36,17 @@
     safe_ramp: 0.05
     # shortest blend from the measured state onto the reference on re-entry into tracking [s]; longer when the offset needs it (its speed stays within half the velocity limit) (read-only)
     blend_time: 0.5
+    # enter and re-enter tracking through the blend from the measured state (false: the law meets the whole error at once, the paper's raw law; not for hardware: a start off the reference steps the torque) (read-only)
+    resume_blend: true
     # the safe hold's PD bandwidth w [rad/s]: Kp = m w^2, Kd = 2 zeta m w, m the inertia each joint feels; plus gravity (read-only)
     hold_bandwidth: 50.0
     # the safe hold's PD damping ratio zeta (read-only)
     hold_damping_ratio: 1.0
     # largest change of the command from one to the next, as a fraction of each joint's effort limit (5 N on joint 1) (read-only)
     max_torque_step: 0.02
-    # bound the command by the soft joint-position limits and the URDF velocity limits (ros_control's soft-limit law, on the joint accelerations the command causes) (read-only)
+    # bound each command within max_torque_step of the torque acting (false: unbounded steps; not for hardware) (read-only)
+    torque_step_limit: true
+    # bound the command by the soft joint-position limits and the URDF velocity limits (ros_control's soft-limit law, on the joint accelerations the command causes; false: not for hardware) (read-only)
     soft_limits: true
     # the soft limits lie this fraction of each joint's range inside the URDF limits (read-only)
     soft_limit_margin: 0.02

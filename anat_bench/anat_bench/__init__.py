@@ -1,0 +1,1 @@
+"""ANAT benchmark: the cores, the middleware, the real-time loop and the link, timed."""

@@ -1,0 +1,154 @@
+"""Sections 2-5 of the benchmark: the middleware ping-pong and the graph's runs.
+
+Real time at 1 kHz, the highest rate per layout, lockstep speed; each run a process on
+its own ROS domain.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from anat_bringup.graph import LAYOUTS
+
+ON_TIME_FLOOR = 0.995  # composed, 1 kHz
+P99_FLOOR_MS = 1.0
+LOCKSTEP_FLOOR = 1.0  # composed, simulated s per wall s
+
+
+class Domains:
+    """A fresh ROS_DOMAIN_ID per run, so that runs never see each other."""
+
+    def __init__(self) -> None:
+        """Start from a pid-based offset."""
+        self.next = 110 + os.getpid() % 60
+
+    def env(self) -> dict[str, str]:
+        """The environment of one run: localhost only, its own domain."""
+        self.next = 110 + (self.next - 109) % 120
+        return {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+                'ROS_DOMAIN_ID': str(self.next), 'PYTHONUNBUFFERED': '1'}
+
+
+def run_json(args: list[str], env: dict[str, str], timeout: float) -> dict[str, Any]:
+    """Run ``python -m args`` and return the JSON it printed last; {'error'} on failure."""
+    try:
+        result = subprocess.run([sys.executable, '-m', *args], capture_output=True, text=True,
+                                timeout=timeout, env=env)
+    except subprocess.TimeoutExpired:
+        return {'error': f'timed out after {timeout:g} s'}
+    lines = [line for line in result.stdout.splitlines() if line.startswith('{')]
+    if result.returncode != 0 or not lines:
+        return {'error': (result.stderr or result.stdout)[-500:]}
+    return json.loads(lines[-1])
+
+
+def run_pingpong(quick: bool, domains: Domains) -> list[dict[str, Any]]:
+    """Section 2."""
+    seconds = 1.5 if quick else 5.0
+    out = []
+    for layout in ('composed', 'processes'):
+        for executor in ('events', 'single'):
+            out.append(run_json(['anat_bench.pingpong_cli', '--layout', layout,
+                                 '--executor', executor, '--seconds', str(seconds)],
+                                domains.env(), 60.0 + seconds))
+    return out
+
+
+def lap_file(folder: Path, lap: float) -> Path:
+    """A parameter file with a shorter lap and start delay."""
+    path = folder / f'lap_{lap:g}.yaml'
+    path.write_text(yaml.safe_dump({'/**/anat_rectangle_trajectory': {'ros__parameters': {
+        'lap_duration': lap, 'start_delay': 0.5}}}), encoding='utf-8')
+    return path
+
+
+def experiment(folder: Path, domains: Domains, mode: str, layout: str, rate: float,
+               lap: float, *extra: str) -> dict[str, Any]:
+    """One ``anat_experiment`` run (``extra``: more options); its metrics.json, or {'error'}.
+
+    Without a bag (``--no-bag``): the figures are those of the loop alone, as before the
+    recorder existed; a recorder in real time takes a share of the same two cores.
+    """
+    out = folder / '_'.join((mode, layout, f'{rate:g}', *(e.strip('-') for e in extra)))
+    args = ['anat_experiment.experiment_cli', '--mode', mode, '--layout', layout, '--rate',
+            str(rate), '--laps', '1', '--params', str(lap_file(folder, lap)), '--out', str(out),
+            '--no-bag', *extra]
+    env = domains.env()
+    try:
+        result = subprocess.run([sys.executable, '-m', *args], capture_output=True, text=True,
+                                timeout=120.0 + 5 * lap, env=env)
+    except subprocess.TimeoutExpired:
+        return {'error': 'timed out'}
+    metrics = out / 'metrics.json'
+    if result.returncode != 0 or not metrics.exists():
+        return {'error': result.stderr[-500:]}
+    return json.loads(metrics.read_text(encoding='utf-8'))
+
+
+def loop_figures(metrics: dict[str, Any]) -> dict[str, Any]:
+    """The loop part of a real-time run's metrics."""
+    if 'error' in metrics:
+        return metrics
+    return {**metrics.get('loop', {}), 'ticks_recorded': metrics['ticks'],
+            'ticks_expected': metrics['expected_ticks'], 'cpu': metrics['cpu_fraction'],
+            'max_joint_error_rad': max(metrics['max_abs_joint_error_rad'])}
+
+
+#: The quick variant's closed loop runs at this rate [Hz], not 1 kHz: it is a smoke test
+#: of the machinery on whatever machine runs it, and one process per node at 1 kHz
+#: starves the reference pipeline of a slow 2-core machine (the controller then holds
+#: the whole run and there is no tracking to measure).
+QUICK_LOOP_RATE = 250.0
+
+
+def run_loop(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
+    """Section 3 (at QUICK_LOOP_RATE in the quick variant)."""
+    lap, rate = (2.0, QUICK_LOOP_RATE) if quick else (8.0, 1000.0)
+    return {layout: {**loop_figures(experiment(folder, domains, 'realtime', layout, rate,
+                                               lap)), 'rate_hz': rate}
+            for layout in LAYOUTS}
+
+
+def run_rates(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
+    """Section 4: the highest rate of a sweep with < 1 % of the periods missed."""
+    rates = (500.0, 1000.0) if quick else (500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0)
+    out: dict[str, Any] = {}
+    for layout in LAYOUTS:
+        sweep = {}
+        for rate in rates:
+            figures = loop_figures(experiment(folder, domains, 'realtime', layout, rate, 2.0))
+            sweep[f'{rate:g}'] = figures.get('on_time_fraction')
+        held = [float(r) for r, f in sweep.items() if f is not None and f >= 0.99]
+        out[layout] = {'on_time_by_rate': sweep, 'highest_rate_hz': max(held, default=None)}
+    return out
+
+
+def run_lockstep(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
+    """Section 5."""
+    lap = 2.0 if quick else 8.0
+    out = {}
+    for layout in LAYOUTS:
+        metrics = experiment(folder, domains, 'lockstep', layout, 1000.0, lap)
+        out[layout] = metrics if 'error' in metrics else {
+            'real_time_factor': metrics['real_time_factor'], 'cpu': metrics['cpu_fraction'],
+            'ticks': metrics['ticks'], 'expected_ticks': metrics['expected_ticks']}
+    return out
+
+
+def stop_process(proc: subprocess.Popen, timeout: float = 20.0) -> None:
+    """SIGTERM, then SIGKILL after ``timeout`` [s]; waits for it."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+

@@ -1,0 +1,1 @@
+"""ANAT bringup: the graph defined once, the process that composes nodes, the launch file."""

@@ -1,0 +1,1 @@
+"""ANAT experiment tooling: the runner, the offline loop, metrics, reports, bags, laws."""
