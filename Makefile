@@ -6,7 +6,7 @@ PACKAGES := anat_description anat_ros_util anat_trajectory anat_hw_bridge anat_c
 	anat_bringup anat_experiment anat_bench
 OUT ?= out
 
-.PHONY: help setup run offline test lint bench urdf params clean toolchain firmware
+.PHONY: help setup run offline test lint bench urdf params docs clean toolchain firmware
 
 help:  ## list the targets
 	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-7s %s\n", $$1, $$2}'
@@ -54,6 +54,10 @@ urdf: setup  ## regenerate the shipped URDF from anat_description/parameters.py
 
 params: setup  ## regenerate the nodes' config YAMLs and README tables from their specs
 	$(PY) -m anat_bringup.param_docs
+
+docs: params  ## the above, the package picture (docs/packages.svg), README's benchmark table
+	$(PY) -m anat_bringup.package_map
+	$(PY) -m anat_bench.readme_table
 
 clean:  ## remove the venv, colcon folders, run outputs and the firmware build
 	rm -rf $(VENV) build install log $(OUT) firmware/build

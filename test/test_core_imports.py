@@ -11,6 +11,9 @@ from pathlib import Path
 import pytest
 from catkin_pkg.package import parse_package
 
+from anat_bringup.package_map import floors as package_floors
+from anat_bringup.package_map import import_graph, reachable, reduced, svg
+
 ROOT = Path(__file__).resolve().parent.parent
 #: Which workspace packages each package may import: the arrows run one way.
 ALLOWED = {
@@ -157,3 +160,17 @@ def test_description_loads_where_rclpy_cannot_be_imported():
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert "'joint1'" in lines[0] and lines[-1] == '[]'
+
+
+def test_the_package_picture_is_the_code_and_points_one_way():
+    """docs/packages.svg is drawn from today's imports; each import goes a floor down."""
+    graph = import_graph(ROOT)
+    assert set(graph) == set(ALLOWED)
+    floor = package_floors(graph)
+    for package, deps in graph.items():
+        assert deps <= ALLOWED[package], package
+        assert all(floor[package] > floor[dep] for dep in deps), (package, floor)
+    drawn = reduced(graph)
+    assert all(reachable(drawn, p) == reachable(graph, p) for p in graph)  # nothing lost
+    assert (ROOT / 'docs' / 'packages.svg').read_text(encoding='utf-8') == svg(graph), (
+        'docs/packages.svg is not the code: run make docs')

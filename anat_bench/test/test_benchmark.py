@@ -52,8 +52,8 @@ def test_quick_benchmark_runs_every_section(tmp_path):
     closed = results['serial']['closed_loop']  # through the bridge
     for rate, loop in closed.items():
         if 'error' in loop:
-            # A measured outcome too: in a CI run on a machine 6.8 x slower than usual the
-            # 1 kHz run did not finish in its time; reported in results.md as such.
+            # A measured outcome too: a run that does not finish in its time is reported
+            # in results.md as such.
             assert loop['error'].strip(), (rate, loop)
             continue
         assert 0.0 < loop['on_time_fraction'] <= 1.0, (rate, loop)

@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from anat_bringup.graph import NODES, SERIAL_BRIDGE
+from anat_ros_util.model_params import MODEL_PARAMS
+from anat_ros_util.params import markdown_table
 
 #: Every node with a spec: the graph's, then the hardware link.
 DOCUMENTED = (*NODES, SERIAL_BRIDGE)
@@ -29,11 +31,12 @@ def config_files(root: Path) -> dict[Path, str]:
 
 
 def parameter_tables() -> str:
-    """The README block: one table per node."""
-    parts = [BEGIN]
+    """The README block: the model's parameters once, then one table per node."""
+    model = {spec.name for spec in MODEL_PARAMS}
+    parts = [BEGIN, '', '#### Every node: the robot model', '', markdown_table(MODEL_PARAMS)]
     for node in DOCUMENTED:
         parts += ['', f'#### `{node.name}` (package `{node.package}`)', '',
-                  node.spec.markdown()]
+                  node.spec.markdown(skip=model)]
     return '\n'.join(parts + ['', END])
 
 

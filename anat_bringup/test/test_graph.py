@@ -22,18 +22,12 @@ from anat_bringup.graph import (
     process_groups,
 )
 from anat_description.errors import ConfigError, UnreachableTarget
-from anat_description.model import AnatModel, load_model
 from anat_trajectory.rectangle import Rectangle
 
 LAUNCH = Path(__file__).resolve().parents[1] / 'launch' / 'anat_experiment.launch.py'
 #: A rectangle outside the conservative reach check, whose start corner is reachable.
 WIDE = {'center': [0.58, 0.05, 0.25]}
 
-
-@pytest.fixture(scope='module')
-def anat() -> AnatModel:
-    """The experiment's model: joints 6 and 7 locked at 0, five active joints."""
-    return load_model()
 
 
 def params_file(tmp_path: Path, trajectory: dict, **nodes: dict) -> Path:

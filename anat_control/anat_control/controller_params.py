@@ -12,7 +12,7 @@ from anat_control.laws import LAWS
 from anat_control.soft_limits import SoftLimitConfig
 from anat_description.errors import ConfigError
 from anat_description.hold import HoldConfig
-from anat_description.validation import require_positive
+from anat_description.validation import require_periods, require_positive
 from anat_ros_util.model_params import MODEL_PARAMS, hold_from_values, hold_params
 from anat_ros_util.params import NodeSpec, ParamSpec
 
@@ -58,10 +58,9 @@ class ControllerConfig:
             raise ConfigError(f'trigger = {self.trigger!r} must be one of {list(TRIGGERS)}')
         require_positive('reference_timeout', self.reference_timeout, allow_zero=True)
         require_positive('state_timeout', self.state_timeout)
-        if self.mode == 'realtime' and self.state_timeout < 2.0 / self.rate:
-            raise ConfigError(
-                f'state_timeout = {self.state_timeout:g} s must be at least two periods '
-                f'(2 / rate = {2.0 / self.rate:g} s): every state would count as lost')
+        if self.mode == 'realtime':
+            require_periods('state_timeout', self.state_timeout, 1.0 / self.rate,
+                            'every state would count as lost')
         require_positive('stamp_tolerance', self.stamp_tolerance)
         require_positive('safe_ramp', self.safe_ramp)
         require_positive('blend_time', self.blend_time)

@@ -10,7 +10,7 @@ from anat_control.plan_check import PlanChecker, PlanLimits, SampledPlan
 from anat_description.errors import ConfigError
 from anat_trajectory.rectangle import Rectangle, RectangleConfig
 
-#: The two infeasible rectangles of issue 8: a 1 s lap, and one in the horizontal plane
+#: Two infeasible rectangles: a 1 s lap, and one in the horizontal plane
 #: around the joint-2 axis (at x = 0.10 m), which drives joint 2 onto its limit.
 TOO_FAST = RectangleConfig(t_start=1.0, lap_duration=1.0)
 AROUND_JOINT2 = RectangleConfig(t_start=1.0, center=(0.10, 0.0, 0.25), u=(1.0, 0.0, 0.0),

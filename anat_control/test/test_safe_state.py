@@ -176,11 +176,10 @@ def test_hold_entered_moving_settles_and_its_ramp_keeps_the_step_bound(rate):
     Joint 1 at 0.5 m/s (its limit), and every joint at the lap's speeds of the fault
     tests: each period's change stays within the step bound over the whole run, the
     hold after the stop too (its feedback is not rate-limited: it need not be), and
-    joint 1 settles within 10 cm. (The safe state of an earlier version held at the
-    position of entry at once: stopping 0.19 m/s it stepped joint 1 by 24 N a period,
-    5 times the bound, and sent it back up at 0.12 m/s. At 100 Hz the hold's PD at its
-    full 50 rad/s threw the light modules at 10-24 rad/s; capped for the period, every
-    joint settles.)
+    joint 1 settles within 10 cm. (A hold at the position of entry, at once, would step
+    joint 1 from 0.19 m/s by 5 times the bound a period and send it back up; at 100 Hz a
+    hold PD at its full 50 rad/s would throw the light modules: capped for the period,
+    every joint settles.)
     """
     for v in ([0.5, 0.0, 0.0, 0.0, 0.0], [-0.185, 0.34, -0.28, -0.64, -0.32]):
         q1, stop, worst, speeds = hold_entered_moving(rate, v)
@@ -188,7 +187,7 @@ def test_hold_entered_moving_settles_and_its_ramp_keeps_the_step_bound(rate):
         assert np.ptp(settled) < 1e-4 and abs(q1 - 0.25).max() < 0.1
         assert speeds[len(speeds) // 2:].max() < 0.05, (v, speeds.max())
         assert stop >= 0.05 and np.all(worst <= 1.0 + 1e-9), (v, worst)
-    # Where a fault test's e-stop was entered (at 100 Hz, before the cap: 10-24 rad/s).
+    # The light modules moving as in the fault tests' lap, at 100 Hz.
     *_, speeds = hold_entered_moving(rate, [0.0, 0.1, 0.1, 0.05, 0.0],
                                      [1.473, -0.554, -1.326, -0.991])
     assert speeds[len(speeds) // 2:].max() < 0.05, speeds.max()

@@ -11,8 +11,8 @@ others free, m_i = 1 / (M^-1)_ii: Kp_i = m_i w^2 and Kd_i = 2 zeta m_i w for one
 bandwidth w [rad/s] and damping ratio zeta, so the same two numbers suit any number of
 modules. (With M_ii instead, the coupled distal modules would see up to 17 x the gain:
 unstable at a 1 ms period.) A PD sampled every ``period`` [s] holds while w period stays
-small: at the default 50 rad/s it held sampled every 8 ms and threw the light modules at
-10 ms (a controller at 100 Hz), so the bandwidth used is at most MAX_W_PERIOD / period.
+small: at the default 50 rad/s it holds sampled every 8 ms and throws the light modules
+at 10 ms (a controller at 100 Hz), so the bandwidth used is at most MAX_W_PERIOD / period.
 Pure (no rclpy, no clock).
 """
 

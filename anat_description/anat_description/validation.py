@@ -65,3 +65,17 @@ def finite_array(field: str, value: object, length: int) -> np.ndarray:
         bad = [i for i in range(length) if not math.isfinite(array[i])]
         raise InvalidInput(f'{field} has non-finite values at indices {bad}', 'non_finite')
     return array
+
+
+def require_periods(field: str, value: float, period: float, why: str = '') -> float:
+    """``value`` [s] if it lasts at least two control periods of ``period`` [s].
+
+    A timeout on what comes once a period must allow two: an answer comes for the
+    previous period, so a single period would count every one as missing. ``why`` says
+    what a shorter one would do. Raises ConfigError naming the field, value and rule.
+    """
+    require_positive(field, value)
+    if value < 2.0 * period:
+        raise ConfigError(f'{field} = {value:g} s must be at least two periods '
+                          f'(2 / rate = {2.0 * period:g} s)' + (f': {why}' if why else ''))
+    return value

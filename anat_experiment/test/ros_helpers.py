@@ -44,9 +44,8 @@ def realtime_rate(nominal: float, layout: str) -> float:
 
     A real-time test checks behaviour (it closes the loop, tracks, holds, reacts to a
     fault), and ``make bench`` the timing. A machine that runs the cores several times
-    slower than usual (seen here: 3-7 x; 6.8 x in a CI run, where 1 kHz composed kept
-    10 % of its periods and 250 Hz across processes answered none on time) has not the
-    CPU for the nominal rate: the test runs at the rate whose period has room for
+    slower than usual has not the CPU for the nominal rate: the test runs at the rate
+    whose period has room for
     ``TICKS_PER_PERIOD[layout]`` whole ticks of the cores, as measured now for 1 s.
     """
     from anat_experiment.core_tick import tick_wall_us  # pinocchio: only where it is needed

@@ -85,8 +85,8 @@ def test_a_graph_cell_equals_the_core_and_keeps_its_bag(tmp_path):
     assert main([*subset, '--offline', '--out', str(tmp_path / 'core')]) == 0
     assert main([*subset, '--out', str(tmp_path / 'graph'),
                  '--domain-id', str(new_domain_id())]) == 0
-    # PD + gravity too: its gains were once scaled at the first state it saw, which the
-    # controller node's warm-up set (6 mm apart in the workspace RMS).
+    # PD + gravity too: its gains are fixed when the law is made, not at the first state
+    # (which the controller node's warm-up would set).
     for law in ('hierarchical', 'pd_gravity'):
         core = cells(tmp_path / 'core')[law, 'delay_1']
         graph = cells(tmp_path / 'graph')[law, 'delay_1']

@@ -37,14 +37,8 @@ from ros_helpers import (
 )
 
 #: [Hz] light enough for a loaded CI machine, one process per node, or lower where the
-#: machine has not the CPU for it now (``realtime_rate``). (At 500 Hz, on a machine 2-3 x
-#: slower than usual, the loop stalled for 10 ms at a time and answered in bunches;
-#: entering the e-stop then, the stop's commands slewed at the bound while the robot ran
-#: on, and the hold's feedback stepped 13 N a period once it took over. At 250 Hz on a
-#: machine 5.5 x slower, the states came 12-50 ms apart, commands were refused as late
-#: and the drive's hold engaged and released every few hundred ms: joint 1 fell and was
-#: thrown at 1.2 m/s.) These tests check the reactions to faults, not the loop's
-#: timing: make bench does.
+#: machine has not the CPU for it now (``realtime_rate``). These tests check the
+#: reactions to faults, not the loop's timing: make bench does.
 NOMINAL_RATE = 250.0
 COMMAND_TIMEOUT = 0.1  # [s] the plant's default
 SETTLED = 0.25  # [s] after a kill: the timeout, the transport and a margin
@@ -139,8 +133,8 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
                 steps = effort_steps(follow, tracked, time.monotonic(), rate)
                 assert np.all(steps <= bound), (k, steps)
             # Joint 1 off its lower stop (0.22-0.30 m on this lap): with 'zero' a stall of
-            # the loop before the kill lets it fall onto the stop (a CI run: 0.25 m to 0
-            # while the new controller heard no states), and there it cannot fall further.
+            # the loop before the kill lets it fall onto the stop, where it cannot fall
+            # further and the kill would show nothing.
             wait_for(lambda: min(joint1_after(follow, time.monotonic() - 0.3, time.monotonic())
                                  or [0.0]) > 0.1, 30.0, f'joint 1 off its lower stop (kill {k})')
             t_kill = kill(controller)
@@ -419,8 +413,8 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(t
                                       tmp_path / f'plant_{k + 1}', deaf)
     print(f'lost-state reports after the plant kills [s]: {np.round(delays, 3).tolist()}')
     # The state timeout (50 ms) and the report at once. The controller's process itself
-    # may stall for a second or two right after a peer dies on a loaded machine (2.5 s
-    # once in CI): the median is the figure, the worst one is bounded loosely.
+    # may stall for seconds right after a peer dies on a loaded machine: the median is
+    # the figure, the worst one is bounded loosely.
     assert np.median(delays) < 0.5 and max(delays) < 5.0, delays
     print(f'restarts that heard nothing and were started again: {len(deaf)} {deaf}')
     assert len(deaf) <= 2, deaf

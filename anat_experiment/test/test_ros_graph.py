@@ -228,8 +228,8 @@ def test_realtime_processes_layout_at_250hz(tmp_path):
     once more. The controller tracks, never holding the run, whatever the machine.
     """
     domain = new_domain_id()
-    for attempt in range(2):  # a shared machine starved one CI run even at 100 Hz (5 % on
-        folder = tmp_path / f'attempt{attempt}'  # time): one more run, never a third
+    for attempt in range(2):  # a starved run gets one more, never a third
+        folder = tmp_path / f'attempt{attempt}'
         folder.mkdir()
         rate = realtime_rate(250.0, 'processes')
         params = short_lap(folder, 'rt', 3.0, start_delay=2.0)
@@ -253,8 +253,7 @@ def test_realtime_processes_layout_at_250hz(tmp_path):
     print('real-time loop (figures, not bounds):', loop)
     if loop['on_time_fraction'] >= 0.5:
         assert_loop_closed(loop)
-    else:  # twice starved (a CI machine at 8.5 x its quiet tick: 22-34 % on time, 83-89 %
-        # answered): the loop is still closed (a lost one answers none), not 90 % of it
+    else:  # twice starved: the loop is still closed (a lost one answers none)
         answered = loop['answered_on_time'] + loop['answered_late']
         assert answered >= 0.5 * loop['states_sent'], loop
     assert metrics['ticks'] >= 0.5 * metrics['expected_ticks'], metrics
@@ -664,8 +663,8 @@ def test_infeasible_rectangles_are_refused_before_motion(tmp_path, mode, rectang
     command exits with code 3 and the reason, which names the joint, the limit and the
     time; no metrics (nothing ran). In real time at the rate the machine has room for
     (realtime_rate): the loop's processes run first (SCHED_FIFO) and, at 1 kHz on cores
-    several times slower than usual, leave the IK too little to come up in the test's
-    time (a CI run timed out at 120 s).
+    several times slower than usual, would leave the IK too little to come up in the
+    test's time.
     """
     domain = new_domain_id()
     params = tmp_path / 'rectangle.yaml'

@@ -241,8 +241,8 @@ def test_a_silent_bridge_trips_the_mcu_watchdog_which_holds(tmp_path):
     Joint 1 is where it was when the bridge stopped (within 1 mm) once it resumes, and
     the MCU's FAULT 4 (watchdog) shows in the bridge's log and /diagnostics. The STATE
     frames that waited in the port's buffer meanwhile are not published as new: no
-    burst of joint_states after the resume (the controller, fed 150 ms of old states
-    at once, once shook joint 1 by 6 mm).
+    burst of joint_states after the resume (a controller fed 150 ms of old states at
+    once would shake joint 1 by millimetres).
     """
     with ExitStack() as stack:
         rig = Link(stack, tmp_path)

@@ -9,16 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from anat_description.model import AnatModel, load_model
+from anat_description.model import AnatModel
 from anat_experiment.metrics import PAPER_MAX_JOINT_ERROR
 from anat_experiment.simulation import SimulationConfig, main, run_offline
 from anat_hw_bridge.plant import PlantConfig
-
-
-@pytest.fixture(scope='module')
-def anat() -> AnatModel:
-    """The experiment's model: joints 6 and 7 locked at 0, five active joints."""
-    return load_model()
 
 
 @pytest.fixture(scope='module')

@@ -32,7 +32,7 @@ import numpy as np
 from anat_description.errors import ConfigError
 from anat_description.hold import GravityHold
 from anat_description.model import AnatModel
-from anat_description.validation import require_positive
+from anat_description.validation import require_periods
 from anat_hw_bridge import protocol as p
 from anat_hw_bridge.actuator import Actuator, anat_drives
 from anat_hw_bridge.command_loss import DRIVE_PERIOD_NS, check_reaction
@@ -59,10 +59,8 @@ class McuConfig:
         """Check every field; raise ConfigError naming field, value and rule."""
         if not 100 <= self.period_us <= 65535:
             raise ConfigError(f'period_us = {self.period_us} must be in [100, 65535]')
-        require_positive('command_timeout', self.command_timeout)
-        if self.command_timeout * 1e6 < 2 * self.period_us:
-            raise ConfigError(f'command_timeout = {self.command_timeout} s must be at least '
-                              f'two control periods ({2 * self.period_us} us)')
+        require_periods('command_timeout', self.command_timeout, self.period_us * 1e-6,
+                        'the watchdog would engage between two COMMANDs')
         check_reaction(self.on_command_loss)
         for name in ('velocity_lsb', 'current_lsb', 'prismatic_torque_lsb',
                      'revolute_torque_lsb'):

@@ -178,8 +178,8 @@ def serve_tcp(mcu: Mcu, options: argparse.Namespace, baud: int, stop: list[bool]
     return writer
 
 
-def main(args: Sequence[str] | None = None) -> int:
-    """Parse the options, open the pty, serve it."""
+def options_parser() -> argparse.ArgumentParser:
+    """The command line; the firmware's settings default to :class:`McuConfig`'s."""
     parser = argparse.ArgumentParser(prog='anat_mcu_emulator', description=__doc__.split(
         '\n\n')[0])
     parser.add_argument('--mode', choices=MODES, default='realtime')
@@ -188,16 +188,25 @@ def main(args: Sequence[str] | None = None) -> int:
                         help='serve on 127.0.0.1:PORT instead of a pty (socket:// URL)')
     parser.add_argument('--baud', type=int, default=1_000_000,
                         help='UART rate the output is paced at in real time [bit/s]')
-    parser.add_argument('--period-us', type=int, default=1000, help='control tick [us]')
-    parser.add_argument('--command-timeout', type=float, default=0.1,
-                        help='watchdog: a COMMAND at least this often [s]')
-    parser.add_argument('--on-command-loss', choices=ON_COMMAND_LOSS, default='hold')
+    firmware = McuConfig()  # the firmware's settings: the options' defaults
+    parser.add_argument('--period-us', type=int, default=firmware.period_us,
+                        help=f'control tick [us] (default {firmware.period_us})')
+    parser.add_argument('--command-timeout', type=float, default=firmware.command_timeout,
+                        help='watchdog: a COMMAND at least this often [s] (default '
+                        f'{firmware.command_timeout:g})')
+    parser.add_argument('--on-command-loss', choices=ON_COMMAND_LOSS,
+                        default=firmware.on_command_loss)
     parser.add_argument('--ideal', action='store_true',
                         help='an exact actuator chain (for comparisons with the mock plant)')
     parser.add_argument('--seed', type=int, default=0, help='of the current sensor noise')
     parser.add_argument('--initial-positions', type=float, nargs='+',
                         help='joint positions at power-up [m, rad] (default mid-range)')
-    options = parser.parse_args(args)
+    return parser
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Parse the options, open the pty, serve it."""
+    options = options_parser().parse_args(args)
     try:
         anat = load_model()
         q0 = (anat.neutral() if options.initial_positions is None

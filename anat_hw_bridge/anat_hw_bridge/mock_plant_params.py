@@ -11,7 +11,7 @@ import numpy as np
 from anat_description.errors import ConfigError
 from anat_description.hold import HoldConfig
 from anat_description.model import AnatModel
-from anat_description.validation import finite_array, require_positive
+from anat_description.validation import finite_array, require_periods, require_positive
 from anat_hw_bridge.command_loss import check_reaction
 from anat_hw_bridge.plant import PlantConfig
 from anat_ros_util.model_params import MODEL_PARAMS, hold_from_values, hold_params
@@ -42,17 +42,11 @@ class MockPlantConfig:
         require_positive('rate', self.rate)
         if self.mode not in MODES:
             raise ConfigError(f'mode = {self.mode!r} must be one of {list(MODES)}')
-        require_positive('command_timeout', self.command_timeout)
-        if self.command_timeout < 2.0 / self.rate:
-            raise ConfigError(
-                f'command_timeout = {self.command_timeout:g} s must be at least two periods '
-                f'(2 / rate = {2.0 / self.rate:g} s): a command answers the previous state, '
-                'and a shorter timeout would engage on_command_loss on every tick')
+        require_periods('command_timeout', self.command_timeout, 1.0 / self.rate,
+                        'a command answers the previous state, and a shorter timeout '
+                        'would engage on_command_loss on every tick')
         require_positive('stamp_tolerance', self.stamp_tolerance)
-        if self.max_command_latency < 2.0 / self.rate:
-            raise ConfigError(
-                f'max_command_latency = {self.max_command_latency:g} s must be at least two '
-                f'periods (2 / rate = {2.0 / self.rate:g} s)')
+        require_periods('max_command_latency', self.max_command_latency, 1.0 / self.rate)
         require_positive('lockstep_timeout', self.lockstep_timeout)
         check_reaction(self.on_command_loss)
 
@@ -84,14 +78,15 @@ def mock_plant_config(values: Mapping[str, Any]) -> MockPlantConfig:
         position_noise=float(values['position_noise']),
         velocity_noise=float(values['velocity_noise']),
         command_delay=int(values['command_delay']))
-    return MockPlantConfig(float(values['rate']), str(values['mode']),
-                           float(values['command_timeout']),
-                           float(values['lockstep_timeout']), plant,
-                           None if initial == [0.0] else tuple(initial), int(values['seed']),
-                           str(values['on_command_loss']),
-                           hold_from_values(values),
-                           float(values['stamp_tolerance']),
-                           float(values['max_command_latency']))
+    return MockPlantConfig(rate=float(values['rate']), mode=str(values['mode']),
+                           command_timeout=float(values['command_timeout']),
+                           lockstep_timeout=float(values['lockstep_timeout']), plant=plant,
+                           initial_positions=None if initial == [0.0] else tuple(initial),
+                           seed=int(values['seed']),
+                           on_command_loss=str(values['on_command_loss']),
+                           hold=hold_from_values(values),
+                           stamp_tolerance=float(values['stamp_tolerance']),
+                           max_command_latency=float(values['max_command_latency']))
 
 
 MOCK_PLANT_SPEC: NodeSpec[MockPlantConfig] = NodeSpec(

@@ -179,8 +179,8 @@ class SerialBridgeNode(LifecycleNode):
         """Open, HELLO, wait for IDENT, check it; start the reader. Raises on failure."""
         cfg = self.config
         # Lockstep has no wall-clock deadline: pyserial raises 'Write timeout' when this
-        # process stalls mid-write past write_timeout, even with every byte written (a CI
-        # run: a 3 s stall became a link loss and a reconnect, and the run changed).
+        # process stalls mid-write past write_timeout, even with every byte written: a
+        # stall would become a link loss and a reconnect, and change the run.
         port = serial.serial_for_url(cfg.port, baudrate=cfg.baud_rate,
                                      timeout=cfg.read_timeout,
                                      write_timeout=None if self.lockstep else 0.1)

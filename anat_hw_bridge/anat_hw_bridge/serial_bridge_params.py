@@ -55,12 +55,18 @@ class SerialBridgeConfig:
 def serial_bridge_config(values: Mapping[str, Any]) -> SerialBridgeConfig:
     """Build the validated config from every parameter's value."""
     return SerialBridgeConfig(
-        str(values['port']), int(values['baud_rate']), float(values['read_timeout']),
-        str(values['calibration_file']), str(values['mode']), bool(values['autostart']),
-        float(values['handshake_timeout']), float(values['command_timeout']),
-        float(values['state_timeout']), float(values['stamp_tolerance']),
-        float(values['reconnect_period']), float(values['lockstep_poll']),
-        float(values['max_command_latency']), float(values['max_state_lag']))
+        port=str(values['port']), baud_rate=int(values['baud_rate']),
+        read_timeout=float(values['read_timeout']),
+        calibration_file=str(values['calibration_file']), mode=str(values['mode']),
+        autostart=bool(values['autostart']),
+        handshake_timeout=float(values['handshake_timeout']),
+        command_timeout=float(values['command_timeout']),
+        state_timeout=float(values['state_timeout']),
+        stamp_tolerance=float(values['stamp_tolerance']),
+        reconnect_period=float(values['reconnect_period']),
+        lockstep_poll=float(values['lockstep_poll']),
+        max_command_latency=float(values['max_command_latency']),
+        max_state_lag=float(values['max_state_lag']))
 
 
 SERIAL_BRIDGE_SPEC: NodeSpec[SerialBridgeConfig] = NodeSpec(

@@ -177,10 +177,19 @@ def test_config_is_checked():
         McuConfig(period_us=50)
 
 
+def test_the_emulators_options_default_to_the_firmwares_settings():
+    """anat_mcu_emulator's tick, watchdog and reaction default to McuConfig's, one place."""
+    from anat_hw_bridge.mcu_emulator import options_parser
+
+    options, firmware = options_parser().parse_args([]), McuConfig()
+    assert (options.period_us, options.command_timeout, options.on_command_loss) == (
+        firmware.period_us, firmware.command_timeout, firmware.on_command_loss)
+
+
 def test_the_drives_hold_runs_at_1khz_within_a_slow_tick():
     """An MCU ticking every 10 ms holds a moving robot: its PD runs every 1 ms inside.
 
-    Sampled once a tick, the default hold threw the ideal chain's light modules to
+    Sampled once a tick, the default hold would throw the ideal chain's light modules to
     27 rad/s within 2 s; run at the drive's own 1 kHz it stops them below 0.2 rad/s and
     within 1 mm / 1 mrad of where it engaged.
     """

@@ -37,4 +37,5 @@ def hold_params(which: str) -> tuple[ParamSpec, ...]:
 
 def hold_from_values(values: Mapping[str, Any]) -> HoldConfig:
     """The HoldConfig that the :func:`hold_params` values describe."""
-    return HoldConfig(float(values['hold_bandwidth']), float(values['hold_damping_ratio']))
+    return HoldConfig(bandwidth=float(values['hold_bandwidth']),
+                      damping_ratio=float(values['hold_damping_ratio']))

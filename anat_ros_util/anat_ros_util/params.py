@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
@@ -141,13 +141,18 @@ class NodeSpec(Generic[C]):
             lines.append(f'    {spec.name}: {yaml_value(spec.default)}')
         return '\n'.join(lines) + '\n'
 
-    def markdown(self) -> str:
-        """The README table of the node's parameters."""
-        rows = ['| parameter | default | range | meaning |', '| --- | --- | --- | --- |']
-        for spec in self.params:
-            rows.append(f'| `{spec.name}` | `{yaml_value(spec.default)}` | '
-                        f'{spec.range_text()} | {spec.comment().replace("|", "/")} |')
-        return '\n'.join(rows)
+    def markdown(self, skip: Collection[str] = ()) -> str:
+        """The README table of the node's parameters, those named in ``skip`` left out."""
+        return markdown_table([p for p in self.params if p.name not in skip])
+
+
+def markdown_table(params: Collection[ParamSpec]) -> str:
+    """A README table of ``params``: name, default, range, meaning."""
+    rows = ['| parameter | default | range | meaning |', '| --- | --- | --- | --- |']
+    for spec in params:
+        rows.append(f'| `{spec.name}` | `{yaml_value(spec.default)}` | '
+                    f'{spec.range_text()} | {spec.comment().replace("|", "/")} |')
+    return '\n'.join(rows)
 
 
 def yaml_value(value: Any) -> str:

@@ -54,9 +54,10 @@ class TrajectoryNodeConfig:
 
 def trajectory_config(values: Mapping[str, Any]) -> TrajectoryNodeConfig:
     """Build the validated config from every parameter's value."""
-    stream = StreamConfig(float(values['start_delay']), float(values['rate']),
-                          float(values['lookahead']), float(values['publish_rate']),
-                          float(values['plan_rate']))
+    stream = StreamConfig(start_delay=float(values['start_delay']), rate=float(values['rate']),
+                          lookahead=float(values['lookahead']),
+                          publish_rate=float(values['publish_rate']),
+                          plan_rate=float(values['plan_rate']))
     return TrajectoryNodeConfig(
         rectangle=rectangle_config(values, t_start=stream.start_delay), stream=stream,
         frame_id=str(values['frame_id']),
