@@ -37,6 +37,7 @@ from anat_bench.cores import run_cores
 from anat_bench.graph_runs import Domains, run_lockstep, run_loop, run_pingpong, run_rates
 from anat_bench.link_runs import run_firmware, run_serial
 from anat_bench.results import machine, markdown
+from anat_bringup.graph import LAYOUTS
 
 SECTIONS = ('cores', 'pingpong', 'loop', 'rates', 'lockstep', 'serial', 'firmware')
 
@@ -50,22 +51,29 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help='fewer calls and shorter runs: a smoke test, not figures')
     parser.add_argument('--sections', default=','.join(SECTIONS),
                         help=f'comma-separated subset of {",".join(SECTIONS)}')
+    parser.add_argument('--layouts', default=','.join(LAYOUTS),
+                        help='comma-separated subset of the process layouts the graph runs '
+                        f'take ({",".join(LAYOUTS)})')
     args = parser.parse_args(argv)
     sections = [s for s in args.sections.split(',') if s]
     unknown = set(sections) - set(SECTIONS)
     if unknown:
         parser.error(f'unknown sections {sorted(unknown)}; choose from {list(SECTIONS)}')
+    layouts = [layout for layout in LAYOUTS if layout in args.layouts.split(',')]
+    unknown = set(args.layouts.split(',')) - set(LAYOUTS)
+    if unknown or not layouts:
+        parser.error(f'layouts {args.layouts!r}: choose from {list(LAYOUTS)}')
     args.out.mkdir(parents=True, exist_ok=True)
-    results: dict[str, Any] = {'machine': machine(), 'quick': args.quick}
+    results: dict[str, Any] = {'machine': machine(), 'quick': args.quick, 'layouts': layouts}
     domains = Domains()
     with tempfile.TemporaryDirectory(prefix='anat_bench_') as tmp:
         folder = Path(tmp)
         steps: dict[str, Callable[[], Any]] = {
             'cores': lambda: run_cores(args.quick),
-            'pingpong': lambda: run_pingpong(args.quick, domains),
-            'loop': lambda: run_loop(args.quick, folder, domains),
-            'rates': lambda: run_rates(args.quick, folder, domains),
-            'lockstep': lambda: run_lockstep(args.quick, folder, domains),
+            'pingpong': lambda: run_pingpong(args.quick, domains, layouts),
+            'loop': lambda: run_loop(args.quick, folder, domains, layouts),
+            'rates': lambda: run_rates(args.quick, folder, domains, layouts),
+            'lockstep': lambda: run_lockstep(args.quick, folder, domains, layouts),
             'serial': lambda: run_serial(args.quick, folder, domains),
             'firmware': lambda: run_firmware(args.quick, folder),
         }

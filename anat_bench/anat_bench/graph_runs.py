@@ -10,6 +10,7 @@ import json
 import os
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -49,12 +50,17 @@ def run_json(args: list[str], env: dict[str, str], timeout: float) -> dict[str, 
     return json.loads(lines[-1])
 
 
-def run_pingpong(quick: bool, domains: Domains) -> list[dict[str, Any]]:
-    """Section 2."""
+#: The layouts the ping-pong has: both nodes in one process, or one each.
+PINGPONG_LAYOUTS = ('composed', 'processes')
+
+
+def run_pingpong(quick: bool, domains: Domains, layouts: Sequence[str] = LAYOUTS
+                 ) -> list[dict[str, Any]]:
+    """Section 2, for those of ``layouts`` it has (the quick variant: EventsExecutor only)."""
     seconds = 1.5 if quick else 5.0
     out = []
-    for layout in ('composed', 'processes'):
-        for executor in ('events', 'single'):
+    for layout in (layout for layout in PINGPONG_LAYOUTS if layout in layouts):
+        for executor in (('events',) if quick else ('events', 'single')):
             out.append(run_json(['anat_bench.pingpong_cli', '--layout', layout,
                                  '--executor', executor, '--seconds', str(seconds)],
                                 domains.env(), 60.0 + seconds))
@@ -108,19 +114,21 @@ def loop_figures(metrics: dict[str, Any]) -> dict[str, Any]:
 QUICK_LOOP_RATE = 250.0
 
 
-def run_loop(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
-    """Section 3 (at QUICK_LOOP_RATE in the quick variant)."""
+def run_loop(quick: bool, folder: Path, domains: Domains, layouts: Sequence[str] = LAYOUTS
+             ) -> dict[str, Any]:
+    """Section 3, per layout (at QUICK_LOOP_RATE in the quick variant)."""
     lap, rate = (2.0, QUICK_LOOP_RATE) if quick else (8.0, 1000.0)
     return {layout: {**loop_figures(experiment(folder, domains, 'realtime', layout, rate,
                                                lap)), 'rate_hz': rate}
-            for layout in LAYOUTS}
+            for layout in layouts}
 
 
-def run_rates(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
+def run_rates(quick: bool, folder: Path, domains: Domains, layouts: Sequence[str] = LAYOUTS
+              ) -> dict[str, Any]:
     """Section 4: the highest rate of a sweep with < 1 % of the periods missed."""
-    rates = (500.0, 1000.0) if quick else (500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0)
+    rates = (500.0,) if quick else (500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0)
     out: dict[str, Any] = {}
-    for layout in LAYOUTS:
+    for layout in layouts:
         sweep = {}
         for rate in rates:
             figures = loop_figures(experiment(folder, domains, 'realtime', layout, rate, 2.0))
@@ -130,11 +138,12 @@ def run_rates(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
     return out
 
 
-def run_lockstep(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
-    """Section 5."""
+def run_lockstep(quick: bool, folder: Path, domains: Domains,
+                 layouts: Sequence[str] = LAYOUTS) -> dict[str, Any]:
+    """Section 5, per layout."""
     lap = 2.0 if quick else 8.0
     out = {}
-    for layout in LAYOUTS:
+    for layout in layouts:
         metrics = experiment(folder, domains, 'lockstep', layout, 1000.0, lap)
         out[layout] = metrics if 'error' in metrics else {
             'real_time_factor': metrics['real_time_factor'], 'cpu': metrics['cpu_fraction'],

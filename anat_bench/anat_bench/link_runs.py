@@ -90,11 +90,10 @@ def run_serial(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
 
     The link at each of SERIAL_RUNS (medians over repeats); the loop through the bridge
     and the emulator (ideal chain) in real time at 500 and 1000 Hz (the quick variant: at
-    QUICK_LOOP_RATE and 500 Hz; on a loaded CI machine, 7 x slower than quiet, 500 Hz
-    never tracked and 1 kHz did not finish).
+    QUICK_LOOP_RATE alone, a rate a loaded machine holds).
     """
     lap = 2.0 if quick else 8.0
-    rates = (QUICK_LOOP_RATE, 500.0) if quick else (500.0, 1000.0)
+    rates = (QUICK_LOOP_RATE,) if quick else (500.0, 1000.0)
     loops = {f'{rate:g}': loop_figures(experiment(
         folder, domains, 'realtime', 'composed', rate, lap, '--plant', 'emulator',
         '--actuators', 'ideal')) for rate in rates}
@@ -166,7 +165,7 @@ def firmware_run(folder: Path, mode: str, seconds: float) -> dict[str, Any]:
 
 def run_firmware(quick: bool, folder: Path) -> dict[str, Any]:
     """Section 7: the firmware under simavr, lockstep and real time, a host streaming."""
-    seconds = 2.0 if quick else 10.0
+    seconds = 1.0 if quick else 10.0
     return {mode: firmware_run(folder, mode, seconds) for mode in ('lockstep', 'realtime')}
 
 
