@@ -15,6 +15,8 @@ import pytest
 from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parent.parent
+#: Commands of the system that are another Python, left off the clean PATH.
+OTHER_PYTHONS = ('python', 'pip', 'pydoc', '2to3', 'idle', 'pyvenv')
 PACKAGES = ('anat_description', 'anat_ros_util', 'anat_trajectory', 'anat_control',
             'anat_hw_bridge', 'anat_bringup', 'anat_experiment', 'anat_bench')
 
@@ -51,12 +53,20 @@ def clean_interpreter(folder: Path) -> Path:
         if not tool.name.startswith(('anat_', 'python', 'activate', 'Activate')):
             if not (folder / 'bin' / tool.name).exists():
                 (folder / 'bin' / tool.name).symlink_to(tool)
+    # The system's commands for the shell and setup.bash, without its other Pythons.
+    tools = folder / 'tools'
+    tools.mkdir()
+    for system in (Path('/usr/bin'), Path('/bin')):
+        for tool in system.iterdir():
+            if not tool.name.startswith(OTHER_PYTHONS) and not (tools / tool.name).exists():
+                (tools / tool.name).symlink_to(tool)
     return folder / 'bin' / 'python'
 
 
 def clean_env(python: Path) -> dict[str, str]:
-    """A new user's environment: that interpreter first on PATH, nothing of the checkout."""
-    return {'HOME': str(python.parents[2]), 'PATH': f'{python.parent}:/usr/bin:/bin',
+    """A new user's environment: that interpreter the only Python on PATH, no checkout."""
+    tools = python.parents[1] / 'tools'
+    return {'HOME': str(python.parents[2]), 'PATH': f'{python.parent}:{tools}',
             'LANG': 'C.UTF-8', 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
             'ROS_DOMAIN_ID': '97', 'MPLBACKEND': 'Agg'}
 
@@ -163,6 +173,10 @@ def test_the_clean_interpreter_does_not_see_the_checkout(clean_python):
                             env=clean_env(clean_python))
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == '[]'
+    found = subprocess.run(['bash', '-c', 'type -ap python3 python'], capture_output=True,
+                           text=True, timeout=60, env=clean_env(clean_python))
+    assert found.stdout.split() == [str(clean_python.parent / 'python3'),
+                                    str(clean_python)], found.stdout  # no other Python
 
 
 @pytest.mark.parametrize('package', PACKAGES)
