@@ -115,14 +115,14 @@ class ControllerCore:
         if tick.q is None or tick.v is None or tick.reference is None:
             raise InvalidInput(f'a {tick.kind.value} tick has no state to command')
         q, v, ref = tick.q, tick.v, tick.reference
+        saturated, bound, entered = False, None, False
         if tick.kind is TickKind.HOLD:
-            result = self._hold(tick, q, v, acting, applied)
-            torque = result.tau
+            entered, torque = self._hold(tick, q, v, acting, applied)
         else:
             self.safe.leave()
             command = self.output.compute(q, v, ref.q, ref.v, ref.a)
+            saturated = bool(command.saturated.any())
             torque, bound = self.soft.apply(q, v, command.tau)
-            result = CoreCommand(torque, bool(command.saturated.any()), bound)
         if self.config.step_limit and (tick.kind is TickKind.TRACK
                                        or self.safe.ramping(tick.t_ns)
                                        or self.hold_catching_up):
@@ -133,13 +133,15 @@ class ControllerCore:
             limited = limit_step(torque, acting, self.max_step)
             self.hold_catching_up = (tick.kind is TickKind.HOLD
                                      and not np.array_equal(limited, torque))
-            return CoreCommand(limited, result.saturated, result.soft_bound,
-                               result.entered_hold)
-        return result
+            torque = limited
+        return CoreCommand(torque, saturated, bound, entered)
 
     def _hold(self, tick: Tick, q: np.ndarray, v: np.ndarray, acting: np.ndarray | None,
-              applied: Callable[[], np.ndarray | None] | None) -> CoreCommand:
-        """The safe state's torque [N, N.m] at q, v: entered (ramped from what acts) once."""
+              applied: Callable[[], np.ndarray | None] | None) -> tuple[bool, np.ndarray]:
+        """Whether the safe state was entered now, and its torque [N, N.m] at q, v.
+
+        Entered once, ramped from what acts.
+        """
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             raise InvalidInput('joint_states has non-finite values')
         entered = tick.entered_hold or not self.safe.active
@@ -149,4 +151,4 @@ class ControllerCore:
             # the bound; with neither, the full hold at once.
             start = acting if acting is not None or applied is None else applied()
             self.safe.enter(tick.t_ns, q, start, v, self.max_step, self.period_ns)
-        return CoreCommand(self.safe.torque(tick.t_ns, q, v), entered_hold=entered)
+        return entered, self.safe.torque(tick.t_ns, q, v)

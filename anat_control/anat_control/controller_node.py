@@ -58,12 +58,12 @@ class ControllerNode(Node):
         self.params = NodeParameters(self, CONTROLLER_SPEC)
         self.anat = model_from_values(self.params.values)
         self.config = self.params.require(lambda c: c.for_joints(self.anat.nq))
-        model = self.anat.model
-        self.core = ControllerCore(model, self.config.pipeline())
+        model, pipeline = self.anat.model, self.config.pipeline()
+        self.core = ControllerCore(model, pipeline)
         self.policy = ControllerTickPolicy(
             self.anat.nq, self.config.mode, int(self.config.state_timeout * 1e9),
             int(self.config.reference_timeout * 1e9), self.config.trigger,
-            resume_blend(model, self.config.pipeline()))
+            resume_blend(model, pipeline))
         self.soft_report = RecentReport()  # what the soft limits bound last
         self.lost_reported = False  # whether the current loss of joint_states was reported
         self.applied_msg: JointState | None = None  # the newest accepted joint_states

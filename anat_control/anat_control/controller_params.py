@@ -37,14 +37,14 @@ class ControllerConfig:
     state_timeout: float  # [s]
     frame_id: str
     stamp_tolerance: float = 0.5  # [s] largest |joint_states stamp - arrival| accepted
-    safe_ramp: float = 0.05  # [s] from the last command to the full safe hold
-    blend_time: float = 0.5  # [s] shortest re-entry blend onto the reference
+    safe_ramp: float = PipelineConfig.safe_ramp  # [s] last command -> the full safe hold
+    blend_time: float = PipelineConfig.blend_time  # [s] shortest re-entry blend
     hold: HoldConfig = HoldConfig()
-    max_torque_step: float = 0.02  # fraction of each effort limit, per command
+    max_torque_step: float = PipelineConfig.max_torque_step  # x each effort limit
     soft_limits: SoftLimitConfig = SoftLimitConfig()
     max_state_lag: float = 0.01  # [s] longest wait of a joint_states in the queue answered
-    resume_blend: bool = True  # re-enter tracking through the blend (off: not for hardware)
-    step_limit: bool = True  # bound the command's step (off: not for hardware)
+    resume_blend: bool = PipelineConfig.resume_blend  # (off: not for hardware)
+    step_limit: bool = PipelineConfig.step_limit  # (off: not for hardware)
 
     def __post_init__(self) -> None:
         """Check the fields; raise ConfigError naming field, value and rule."""
@@ -62,9 +62,7 @@ class ControllerConfig:
             require_periods('state_timeout', self.state_timeout, 1.0 / self.rate,
                             'every state would count as lost')
         require_positive('stamp_tolerance', self.stamp_tolerance)
-        require_positive('safe_ramp', self.safe_ramp)
-        require_positive('blend_time', self.blend_time)
-        require_positive('max_torque_step', self.max_torque_step)
+        self.pipeline()  # the law's and the stages' own checks (safe_ramp, blend_time, ...)
         require_positive('max_state_lag', self.max_state_lag)
 
     def for_joints(self, n: int) -> ControllerConfig:
@@ -107,6 +105,7 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
 
 
 _G = HierarchicalConfig()
+_P = PipelineConfig()
 _S = SoftLimitConfig()
 CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
     node='anat_controller',
@@ -137,26 +136,26 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
         ParamSpec('stamp_tolerance', 0.5, 'refuse a joint_states whose stamp is further than '
                   'this from its arrival [s]', 1e-4, 3600.0, read_only=True),
         ParamSpec('frame_id', 'base_link', 'frame of tool_position', read_only=True),
-        ParamSpec('safe_ramp', 0.05, 'the safe state (no fresh reference, emergency stop) '
+        ParamSpec('safe_ramp', _P.safe_ramp, 'the safe state (no fresh reference, emergency stop) '
                   'stops the robot and ramps from the last command to the full hold over '
                   'at least this time [s] (longer from a fast motion or a large offset, '
                   'so each step stays within max_torque_step)', 1e-3, 10.0,
                   read_only=True),
-        ParamSpec('blend_time', 0.5, 'shortest blend from the measured state onto the '
+        ParamSpec('blend_time', _P.blend_time, 'shortest blend from the measured state onto the '
                   'reference on re-entry into tracking [s]; longer when the offset needs '
                   'it (its speed stays within half the velocity limit)', 1e-3, 60.0,
                   read_only=True),
-        ParamSpec('resume_blend', True, 'enter and re-enter tracking through the blend from '
-                  'the measured state (false: the law meets the whole error at once, the '
-                  "paper's raw law; not for hardware: a start off the reference steps the "
-                  'torque)', read_only=True),
+        ParamSpec('resume_blend', _P.resume_blend, 'enter and re-enter tracking through the '
+                  'blend from the measured state (false: the law meets the whole error at '
+                  "once, the paper's raw law; not for hardware: a start off the reference "
+                  'steps the torque)', read_only=True),
         *hold_params("the safe hold's"),
-        ParamSpec('max_torque_step', 0.02, 'largest change of the command from one to the '
-                  "next, as a fraction of each joint's effort limit (5 N on joint 1)", 1e-4,
-                  2.0, read_only=True),
-        ParamSpec('torque_step_limit', True, 'bound each command within max_torque_step of '
-                  'the torque acting (false: unbounded steps; not for hardware)',
-                  read_only=True),
+        ParamSpec('max_torque_step', _P.max_torque_step, 'largest change of the command from '
+                  "one to the next, as a fraction of each joint's effort limit (5 N on "
+                  'joint 1)', 1e-4, 2.0, read_only=True),
+        ParamSpec('torque_step_limit', _P.step_limit, 'bound each command within '
+                  'max_torque_step of the torque acting (false: unbounded steps; not for '
+                  'hardware)', read_only=True),
         ParamSpec('soft_limits', _S.enabled, 'bound the command by the soft joint-position '
                   "limits and the URDF velocity limits (ros_control's soft-limit law, on the "
                   'joint accelerations the command causes; false: not for hardware)',

@@ -23,7 +23,6 @@ def gains_for(n: int) -> HierarchicalConfig:
     return HierarchicalConfig((80.0,) + (25.0,) * (n - 1), (80.0,) + (12.0,) * (n - 1))
 
 
-
 class CoreTick:
     """The loop's cores on ``anat`` along the default rectangle, ``count`` ticks of ``dt``.
 
@@ -74,5 +73,3 @@ def tick_wall_us(seconds: float = 1.0, anat: AnatModel | None = None) -> float:
         cores.tick(k)
         ticks += 1
     return elapsed / ticks * 1e6
-
-

@@ -62,11 +62,11 @@ class SimulationConfig:
     seed: int = 0  # seed of the measurement noise
     q_start: tuple[float, ...] | None = None
     check_reach: bool = True  # refuse a rectangle outside the model's workspace
-    blend_time: float = 0.5  # [s] the controller's entry blend, from the measured state
-    max_torque_step: float = 0.02  # the controller's command step bound, x effort limit
+    blend_time: float = PipelineConfig.blend_time  # [s] the controller's entry blend
+    max_torque_step: float = PipelineConfig.max_torque_step  # its step bound, x effort limit
     soft_limits: SoftLimitConfig = field(default_factory=SoftLimitConfig)  # the controller's
-    resume_blend: bool = True  # the controller's entry blend on (off: the raw law)
-    step_limit: bool = True  # the controller's step bound on
+    resume_blend: bool = PipelineConfig.resume_blend  # the entry blend on (off: the raw law)
+    step_limit: bool = PipelineConfig.step_limit  # the controller's step bound on
     plan: PlanCheckConfig = field(default_factory=PlanCheckConfig)  # the IK's check
     plan_rate: float = 100.0  # [Hz] the trajectory's workspace_plan points per second
 
