@@ -174,3 +174,22 @@ def test_the_package_picture_is_the_code_and_points_one_way():
     assert all(reachable(drawn, p) == reachable(graph, p) for p in graph)  # nothing lost
     assert (ROOT / 'docs' / 'packages.svg').read_text(encoding='utf-8') == svg(graph), (
         'docs/packages.svg is not the code: run make docs')
+
+
+#: What the project's history sounds like; it belongs in commit messages, not in the tree.
+HISTORY_PHRASES = ('earlier version', 'CI run', 'once, on this machine', 'a CI machine',
+                   'in CI', 'seen here', 'before the split')
+
+
+def test_readme_docs_code_and_tests_tell_no_incident_stories():
+    """README, docs, code and tests state rules and reasons, not what happened once."""
+    tracked = subprocess.run(['git', 'ls-files'], cwd=ROOT, capture_output=True, text=True,
+                             timeout=60, check=True).stdout.split()
+    this = Path(__file__).resolve().relative_to(ROOT).as_posix()
+    found = []
+    for name in tracked:
+        if name == this or not name.endswith(('.py', '.md', '.c', '.h', '.S', '.yaml')):
+            continue
+        text = (ROOT / name).read_text(encoding='utf-8', errors='replace')
+        found += [f'{name}: {p!r}' for p in HISTORY_PHRASES if p.lower() in text.lower()]
+    assert not found, found
