@@ -25,6 +25,7 @@ from rclpy.node import Node
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 
+from anat_ros_util.discovery import use_discovery_profile
 from anat_ros_util.executors import EXECUTORS, make_executor
 from anat_ros_util.qos import STATE_QOS
 
@@ -99,6 +100,7 @@ class Pong(Node):
 
 def run_ping(args: argparse.Namespace) -> dict[str, float]:
     """Ping in this process; Pong here (composed) or in a child process."""
+    use_discovery_profile()
     rclpy.init(args=[])
     executor = make_executor(args.executor)
     child = None
@@ -134,6 +136,7 @@ def run_ping(args: argparse.Namespace) -> dict[str, float]:
 
 def run_pong(args: argparse.Namespace) -> None:
     """Answer pings until terminated."""
+    use_discovery_profile()
     rclpy.init(args=[])
     executor = make_executor(args.executor)
     node = Pong()

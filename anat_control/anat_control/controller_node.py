@@ -109,6 +109,10 @@ class ControllerNode(Node):
         if self.config.mode == 'realtime':
             self.create_timer(1.0 / self.config.rate, self._on_timer)
         self.create_timer(1.0, self._diagnose, clock=self.steady)
+        # [s] on the steady clock, from here to the first message of each input: how long
+        # a (re)started controller took to hear the loop (in /diagnostics).
+        self.started_ns = steady_ns()
+        self.heard_after: dict[str, float] = {}
 
     def _apply(self, config: ControllerConfig) -> None:
         """Post-set: the new gains and timeouts take effect from the next tick."""
@@ -121,7 +125,15 @@ class ControllerNode(Node):
                                f'kd = {list(config.gains.kd)}')
 
     # Inputs ----------------------------------------------------------------------
+    def _heard(self, topic: str) -> None:
+        """Note (once) how long after the start the first ``topic`` message arrived."""
+        after = (steady_ns() - self.started_ns) * 1e-9
+        self.heard_after[topic] = after
+        self.get_logger().info(f'first {topic} {after:.3f} s after start')
+
     def _on_joint_states(self, msg: JointState) -> None:
+        if 'joint_states' not in self.heard_after:
+            self._heard('joint_states')
         try:
             q = self.anat.reorder(list(msg.name), np.asarray(msg.position, dtype=float))
             v = self.anat.reorder(list(msg.name), np.asarray(msg.velocity, dtype=float))
@@ -156,6 +168,8 @@ class ControllerNode(Node):
             self._count_or_command(tick)
 
     def _on_reference(self, msg: JointTrajectory) -> None:
+        if 'joint_reference' not in self.heard_after:
+            self._heard('joint_reference')
         names = tuple(msg.joint_names)
         try:
             order = self.anat.order(names)
@@ -389,6 +403,9 @@ class ControllerNode(Node):
             'mode': self.config.mode,
             'state_age_ms': state_age,
             'reference_lead_ms': lead,
+            **{f'{topic}_heard_after_s': ('none' if topic not in self.heard_after
+                                          else f'{self.heard_after[topic]:.3f}')
+               for topic in ('joint_states', 'joint_reference')},
             **{k: str(v) for k, v in self.counts.items()},
         })
 

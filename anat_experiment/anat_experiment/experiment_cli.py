@@ -49,6 +49,7 @@ from anat_description.errors import AnatError, ConfigError
 from anat_description.model import AnatModel
 from anat_experiment.bag import STORAGES, BagReader
 from anat_experiment.metrics import Metrics, RunRecords, format_table
+from anat_ros_util.discovery import use_discovery_profile
 from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
 from anat_ros_util.qos import DIAGNOSTICS_QOS, LATCHED_QOS, reliable_qos
 from anat_ros_util.scheduling import parse_cpus
@@ -348,6 +349,7 @@ def run(args: argparse.Namespace) -> int:
         ros_args += ['--params-file', str(plan.params_file)]
     ros_args += ['--params-file', str(generated)]
     processes = Processes(out, env)
+    use_discovery_profile()
     rclpy.init(args=[])
     lockstep = plan.mode == 'lockstep'
     # The true state is the mock plant's; a microcontroller reports what it measures.

@@ -34,6 +34,7 @@ from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from anat_experiment.bag import BagError, BagReader, QosSpec, message_class, run_bag_tool
+from anat_ros_util.discovery import use_discovery_profile
 from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
 from anat_ros_util.qos import keep_last_qos
 
@@ -150,6 +151,7 @@ def play(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     reader = BagReader(Path(args.bag))
+    use_discovery_profile()
     rclpy.init(args=['anat_play', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:

@@ -31,6 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from anat_experiment.bag import STORAGES, BagError, BagWriter, QosSpec, message_class, run_bag_tool
+from anat_ros_util.discovery import use_discovery_profile
 from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
 from anat_ros_util.qos import keep_last_qos
 
@@ -171,6 +172,7 @@ def record(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
     except BagError as exc:
         print(f'anat_record: {exc}', file=sys.stderr)
         return 2
+    use_discovery_profile()
     rclpy.init(args=['anat_record', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:

@@ -42,6 +42,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
+from anat_ros_util.discovery import use_discovery_profile
+
 
 def message_to_dict(msg: Any) -> Any:
     """A ROS message as plain JSON-ready data (nested messages, arrays as lists)."""
@@ -303,7 +305,9 @@ def follow(out: str, state_topic: str = 'anat_mock_plant/true_joint_states') -> 
                                     'name': status.name,
                                     'level': int.from_bytes(status.level, 'little')
                                     if isinstance(status.level, bytes) else int(status.level),
-                                    'message': status.message}) + '\n')
+                                    'message': status.message,
+                                    'values': {v.key: v.value for v in status.values}})
+                        + '\n')
             f.flush()
 
         def on_command(msg: JointState, info: dict[str, Any]) -> None:
@@ -578,6 +582,7 @@ def answer(efforts_json: str, after: int) -> None:
 
 def main() -> None:
     """Dispatch on the first argument."""
+    use_discovery_profile()
     rclpy.init(args=[])
     try:
         command = sys.argv[1]

@@ -29,19 +29,23 @@ from ros_helpers import (
     new_domain_id,
     node_args,
     probe,
-    realtime_rate,
     samples,
     started,
     status_since,
     wait_for,
 )
 
-#: [Hz] light enough for a loaded CI machine, one process per node, or lower where the
-#: machine has not the CPU for it now (``realtime_rate``). These tests check the
-#: reactions to faults, not the loop's timing: make bench does.
-NOMINAL_RATE = 250.0
+#: [Hz] one process per node. These tests check the reactions to faults, which must hold
+#: however slow the host is, not the loop's timing: make bench does.
+RATE = 250.0
 COMMAND_TIMEOUT = 0.1  # [s] the plant's default
 SETTLED = 0.25  # [s] after a kill: the timeout, the transport and a margin
+#: [s] a restarted controller hears joint_states and joint_reference within this, every
+#: time (the profile of anat_ros_util.discovery announces each participant every 0.25 s).
+HEARD_WITHIN = 1.0
+#: [s] the controller's state_timeout (its default): a lost state is reported at the first
+#: tick after it, or at the latest with the next 1 Hz report.
+STATE_TIMEOUT = 0.05
 #: The largest change from one command to the next (the controller's max_torque_step)
 #: when the safe state is entered or left, or a restarted controller takes over: 2 % of
 #: each joint's effort limit (5 N on joint 1; tracking itself moves it by about 0.4 N).
@@ -62,50 +66,52 @@ def graph_files(tmp_path: Path, reaction: str, rate: float) -> list[str]:
     return ['--params-file', str(laps), '--params-file', str(generated)]
 
 
-def start_tracking(stack: ExitStack, args: list[str], domain: int, follow: Path, log: Path,
-                   deaf: list[str], listener: str = CONTROLLER
+def start_tracking(stack: ExitStack, args: list[str], domain: int, follow: Path, log: Path
                    ) -> tuple[subprocess.Popen, float]:
     """Start a node and wait until the controller tracks; its process and its start time.
 
-    A node that has not let the controller report tracking 60 s after its start (the
-    first start waits for the IK's check of a 200 s plan, 16 s on a loaded machine) is
-    killed and started again, once, and noted in ``deaf`` (whether ``listener``, the
-    restarted node or the controller, said it heard no joint_states): on Fast DDS, after
-    several kill -9 in a row, a restarted node sometimes never receives the plant's
-    topic (over shared memory and over UDPv4 alike). The safety the test checks does not
-    depend on it: the drive, or the controller's safe state, holds meanwhile.
+    One start, one overall timeout: 60 s covers the IK's first check of a 200 s plan.
     """
-    for attempt in range(2):
-        started_at = time.monotonic()
-        proc = stack.enter_context(started(args, domain, log.with_suffix(f'.{attempt}.log')))
-        try:
-            wait_for(lambda since=started_at: status_since(
-                follow, CONTROLLER, since, 'hierarchical control'), 60.0, f'{log.stem} to track')
-            return proc, started_at
-        except AssertionError:
-            heard = not status_since(follow, listener, started_at, 'waiting for joint_states')
-            deaf.append(f'{log.stem}: {"no report" if heard else "heard no joint_states"}')
-            kill(proc)
-    raise AssertionError(f'{log.stem} did not track in two starts: {deaf}')
+    started_at = time.monotonic()
+    proc = stack.enter_context(started(args, domain, log.with_suffix('.log')))
+    wait_for(lambda: status_since(follow, CONTROLLER, started_at, 'hierarchical control'),
+             60.0, f'{log.stem} to track')
+    return proc, started_at
 
 
-@pytest.mark.parametrize('reaction, kills', [('hold', 10), ('zero', 1)])
+def heard_after(follow: Path, since: float) -> dict[str, float]:
+    """How long the controller started after ``since`` took to hear each loop topic [s].
+
+    From its first report in /diagnostics (1 s after its start): 'none' there, not yet
+    heard, is infinite.
+    """
+    wait_for(lambda: any('name' in s and s['rx'] > since and CONTROLLER in s['name']
+                         for s in samples(follow)), 10.0, "the controller's first report")
+    first = next(s for s in samples(follow)
+                 if 'name' in s and s['rx'] > since and CONTROLLER in s['name'])
+    return {topic: float(first['values'].get(f'{topic}_heard_after_s', 'inf')
+                         .replace('none', 'inf'))
+            for topic in ('joint_states', 'joint_reference')}
+
+
+@pytest.mark.parametrize('reaction, kills', [('hold', 20), ('zero', 1)])
 def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kills):
-    """kill -9 the controller mid-lap: with 'hold' joint 1 stays within 1 mm, ten times.
+    """kill -9 the controller mid-lap: with 'hold' joint 1 stays within 1 mm, 20 times.
 
-    Each time the controller is restarted; it takes over from the drive's hold without a
+    Each time the controller is restarted; it hears joint_states and joint_reference
+    within HEARD_WITHIN of its start, takes over from the drive's hold without a
     torque step above STEP_BOUND (it blends from the measured state onto the reference
     that moved on meanwhile) and tracks again before the next kill. With 'zero' joint 1
     falls, which is why it is not the default. At the end the plant is killed: the
     controller reports the lost state as an ERROR in /diagnostics.
     """
     domain = new_domain_id()
-    rate = realtime_rate(NOMINAL_RATE, 'processes')
+    rate = RATE
     ros_args = graph_files(tmp_path, reaction, rate)
     follow = tmp_path / 'follow.jsonl'
     modules = {node.name: node.module for node in NODES}
     controller_args = node_args(modules[CONTROLLER], *ros_args)
-    deaf: list[str] = []
+    heard: list[dict[str, float]] = []
     with ExitStack() as stack:
         stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
                                     domain, tmp_path / 'probe.log'))
@@ -115,7 +121,10 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
                   for name, module in modules.items() if name != CONTROLLER}
         for k in range(kills):
             controller, started_at = start_tracking(stack, controller_args, domain, follow,
-                                                    tmp_path / f'controller_{k}', deaf)
+                                                    tmp_path / f'controller_{k}')
+            if k > 0:  # a restart into the running graph
+                heard.append(heard_after(follow, started_at))
+                assert max(heard[-1].values()) < HEARD_WITHIN, (k, heard[-1])
             wait_for(lambda: bool(joint1_after(follow, time.monotonic() - 0.3, time.monotonic())),
                      20.0, 'the true state to reach the probe')
             time.sleep(0.5)  # mid-lap
@@ -151,12 +160,13 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
                 assert before[-1] - min(after) > 0.02, (before[-1], min(after))
         if reaction == 'hold':
             start_tracking(stack, controller_args, domain, follow,
-                           tmp_path / 'controller_last', deaf)
+                           tmp_path / 'controller_last')
             t_kill = kill(others[PLANT])
             wait_for(lambda: status_since(follow, CONTROLLER, t_kill, 'joint_states lost',
-                                          level=2), 3.0, 'the controller to report')
-    print(f'restarts that heard nothing and were started again: {len(deaf)} {deaf}')
-    assert len(deaf) <= 2, deaf
+                                          level=2), STATE_TIMEOUT + 1.0,
+                     'the controller to report')
+    print('each start heard joint_states, joint_reference after [s]:',
+          [(round(h['joint_states'], 3), round(h['joint_reference'], 3)) for h in heard])
 
 
 def effort_steps(path: Path, since: float, until: float, rate: float) -> np.ndarray:
@@ -241,7 +251,7 @@ def test_emergency_stop_holds_and_reset_resumes_without_a_torque_step(tmp_path):
     after it the applied torque changes by no more than it does while tracking.
     """
     domain = new_domain_id()
-    rate = realtime_rate(NOMINAL_RATE, 'processes')
+    rate = RATE
     follow = tmp_path / 'follow.jsonl'
     with ExitStack() as stack:
         start_graph(stack, tmp_path, domain, follow, rate)
@@ -273,7 +283,7 @@ def test_a_stalled_controller_takes_over_from_the_drives_hold_without_a_step(tmp
     (its safe state's stop and its resume blend included), until it tracks again.
     """
     domain = new_domain_id()
-    rate = realtime_rate(NOMINAL_RATE, 'processes')
+    rate = RATE
     follow = tmp_path / 'follow.jsonl'
     with ExitStack() as stack:
         controller = start_graph(stack, tmp_path, domain, follow, rate)[CONTROLLER]
@@ -312,7 +322,7 @@ def test_bad_input_battery_is_refused_counted_reported_and_safe(tmp_path):
     velocity limit): the good inputs kept flowing, the bad ones changed nothing.
     """
     domain = new_domain_id()
-    rate = realtime_rate(NOMINAL_RATE, 'processes')
+    rate = RATE
     out = tmp_path / 'battery.json'
     with ExitStack() as stack:
         start_graph(stack, tmp_path, domain, tmp_path / 'follow.jsonl', rate)
@@ -360,11 +370,10 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(t
     nothing; a restarted plant is tracked again.
     """
     domain = new_domain_id()
-    rate = realtime_rate(NOMINAL_RATE, 'processes')
+    rate = RATE
     ros_args = graph_files(tmp_path, 'hold', rate)
     follow = tmp_path / 'follow.jsonl'
     modules = {node.name: node.module for node in NODES}
-    deaf: list[str] = []
     with ExitStack() as stack:
         stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
                                     domain, tmp_path / 'probe.log'))
@@ -374,8 +383,7 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(t
                  for name, module in modules.items() if name not in (IK, PLANT)}
         ik_args, plant_args = (node_args(modules[n], *ros_args) for n in (IK, PLANT))
         procs[IK] = stack.enter_context(started(ik_args, domain, tmp_path / 'ik_0.log'))
-        plant, _ = start_tracking(stack, plant_args, domain, follow, tmp_path / 'plant_0',
-                                  deaf)
+        plant, _ = start_tracking(stack, plant_args, domain, follow, tmp_path / 'plant_0')
         for k in range(10):
             time.sleep(0.5)
             t_kill = kill(procs[IK])
@@ -387,7 +395,7 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(t
             held = joint1_after(follow, t_held, time.monotonic())
             assert held and max(held) - min(held) < 1e-3, (k, min(held), max(held))
             procs[IK], _ = start_tracking(stack, ik_args, domain, follow,
-                                          tmp_path / f'ik_{k + 1}', deaf, listener=IK)
+                                          tmp_path / f'ik_{k + 1}')
         delays: list[float] = []
         for k in range(10):
             t_kill = kill(plant)
@@ -410,11 +418,8 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(t
             late = [c - t_kill for c in commands if c > t_kill + 0.1]
             assert len(late) <= 1, f'commands published after the plant died (kill {k}): {late}'
             plant, _ = start_tracking(stack, plant_args, domain, follow,
-                                      tmp_path / f'plant_{k + 1}', deaf)
+                                      tmp_path / f'plant_{k + 1}')
     print(f'lost-state reports after the plant kills [s]: {np.round(delays, 3).tolist()}')
-    # The state timeout (50 ms) and the report at once. The controller's process itself
-    # may stall for seconds right after a peer dies on a loaded machine: the median is
-    # the figure, the worst one is bounded loosely.
-    assert np.median(delays) < 0.5 and max(delays) < 5.0, delays
-    print(f'restarts that heard nothing and were started again: {len(deaf)} {deaf}')
-    assert len(deaf) <= 2, deaf
+    # Reported at the first tick after the state timeout, or at the latest with the
+    # next 1 Hz report, each time.
+    assert max(delays) < STATE_TIMEOUT + 1.0, delays

@@ -17,6 +17,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from anat_description.errors import AnatError
+from anat_ros_util.discovery import use_discovery_profile
 from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor, spin
 from anat_ros_util.scheduling import apply_affinity, apply_priority, check_priority, parse_cpus
 
@@ -65,6 +66,7 @@ def run_nodes(factories: Sequence[tuple[str, Callable[[], Node]]],
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    use_discovery_profile()
     rclpy.init(args=list(args) if args is not None else None,
                signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
