@@ -6,10 +6,11 @@ PACKAGES := anat_description anat_ros_util anat_trajectory anat_hw_bridge anat_c
 	anat_bringup anat_experiment anat_bench
 OUT ?= out
 
-.PHONY: help setup run offline test lint bench urdf params docs clean toolchain firmware
+.PHONY: help setup run offline test test-starved lint bench urdf params docs clean toolchain \
+	firmware
 
 help:  ## list the targets
-	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-7s %s\n", $$1, $$2}'
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
 
 setup: $(VENV)/.installed  ## create .venv and install the pinned requirements and the packages
 
@@ -26,8 +27,16 @@ run: setup  ## the simulated rectangle experiment: four ROS 2 nodes, lockstep, 2
 offline: setup  ## the same experiment without ROS (cores only), 2 laps
 	$(VENV)/bin/anat_offline_sim --laps 2 --json $(OUT)/offline_metrics.json
 
+# One pytest worker per core (pytest-xdist); the tests that share a module fixture
+# (a colcon install, a recorded run) stay on one worker (xdist_group).
+PYTEST := $(PY) -m pytest -n auto --dist loadgroup
+
 test: setup firmware  ## the whole test suite (the firmware's tests run it under simavr)
-	$(PY) -m pytest
+	$(PYTEST)
+
+test-starved: setup firmware  ## the suite with two busy processes beside it (docs/testing.md)
+	@bash -c 'while :; do :; done' & h1=$$!; bash -c 'while :; do :; done' & h2=$$!; \
+	trap 'kill $$h1 $$h2' EXIT; $(PYTEST)
 
 # The AVR toolchain and simavr (Debian packages; installed with apt-get as root, or sudo).
 AVR_PACKAGES := gcc-avr avr-libc binutils-avr libsimavr-dev

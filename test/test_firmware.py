@@ -32,6 +32,9 @@ from anat_hw_bridge.firmware_table import TABLE_PATH, table_text
 
 from mcu_endpoints import ANAT, Host, endpoint, harness_figures, states, torque_counts
 
+#: One worker runs this module's tests: they share its module fixtures.
+pytestmark = pytest.mark.xdist_group('firmware')
+
 ROOT = Path(__file__).resolve().parents[1]
 FLASH, SRAM = 16 * 1024, 1024  # [bytes] the ATmega16's
 #: [bytes] SRAM left free at the deepest stack a run reached, at least.

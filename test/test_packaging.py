@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import shlex
@@ -13,6 +14,9 @@ from pathlib import Path
 
 import pytest
 from catkin_pkg.package import parse_package
+
+#: One worker runs this module's tests: they share its module fixtures.
+pytestmark = pytest.mark.xdist_group('packaging')
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Commands of the system that are another Python, left off the clean PATH.
@@ -147,6 +151,27 @@ def test_launch_and_configs_installed_to_share(colcon_install):
                           ('anat_trajectory', 'anat_rectangle_trajectory')):
         assert (colcon_install / package / 'share' / package / 'config' /
                 f'{node}.yaml').is_file()
+
+
+def test_the_discovery_profiles_are_installed_and_found(colcon_base, clean_python):
+    """Fast DDS's profiles come with anat_ros_util: beside its module, and in share/.
+
+    From the install, sourced only, ``use_discovery_profile`` names an existing file
+    (the one a node loads before ``rclpy.init``) for LOCALHOST and for SUBNET.
+    """
+    share = colcon_base / 'install/anat_ros_util/share/anat_ros_util'
+    for name in ('fastdds_profile.xml', 'fastdds_localhost_profile.xml'):
+        assert (share / name).read_text(encoding='utf-8').startswith('<?xml'), name
+    script = ('import os, pathlib; from anat_ros_util.discovery import use_discovery_profile; '
+              "paths = [use_discovery_profile({'ROS_AUTOMATIC_DISCOVERY_RANGE': r}, "
+              "pathlib.Path('/')) for r in ('LOCALHOST', 'SUBNET')]; "
+              'print([p for p in paths if p and os.path.isfile(p)])')
+    result = sourced(colcon_base, clean_python, f'python3 -c {shlex.quote(script)}')
+    assert result.returncode == 0, result.stdout + result.stderr
+    found = ast.literal_eval(result.stdout.strip().splitlines()[-1])
+    assert [Path(p).name for p in found] == ['fastdds_localhost_profile.xml',
+                                             'fastdds_profile.xml'], found
+    assert all(str(colcon_base / 'install') in p for p in found), found
 
 
 def test_colcon_test_runs_each_packages_lint_test(colcon_base, clean_python):

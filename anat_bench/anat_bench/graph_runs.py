@@ -21,6 +21,10 @@ from anat_bringup.graph import LAYOUTS
 ON_TIME_FLOOR = 0.995  # composed, 1 kHz
 P99_FLOOR_MS = 1.0
 LOCKSTEP_FLOOR = 1.0  # composed, simulated s per wall s
+#: composed with the run's default recording (the bag), simulated s per wall s
+RECORDED_LOCKSTEP_FLOOR = 1.5
+#: [rad] composed at 1 kHz in real time: the paper's hardware bound on every joint
+TRACKING_FLOOR_RAD = 0.075
 
 
 class Domains:
@@ -76,16 +80,18 @@ def lap_file(folder: Path, lap: float) -> Path:
 
 
 def experiment(folder: Path, domains: Domains, mode: str, layout: str, rate: float,
-               lap: float, *extra: str) -> dict[str, Any]:
+               lap: float, *extra: str, bag: bool = False) -> dict[str, Any]:
     """One ``anat_experiment`` run (``extra``: more options); its metrics.json, or {'error'}.
 
-    Without a bag (``--no-bag``): the figures are those of the loop alone, as before the
-    recorder existed; a recorder in real time takes a share of the same two cores.
+    Without ``bag`` (``--no-bag``): the figures are those of the loop alone; a recorder
+    in real time takes a share of the same two cores. With it, the run records its
+    default bag, as ``make run`` does.
     """
-    out = folder / '_'.join((mode, layout, f'{rate:g}', *(e.strip('-') for e in extra)))
+    out = folder / '_'.join((mode, layout, f'{rate:g}', *(e.strip('-') for e in extra),
+                             *(['bag'] if bag else [])))
     args = ['anat_experiment.experiment_cli', '--mode', mode, '--layout', layout, '--rate',
             str(rate), '--laps', '1', '--params', str(lap_file(folder, lap)), '--out', str(out),
-            '--no-bag', *extra]
+            *([] if bag else ['--no-bag']), *extra]
     env = domains.env()
     try:
         result = subprocess.run([sys.executable, '-m', *args], capture_output=True, text=True,
@@ -140,11 +146,13 @@ def run_rates(quick: bool, folder: Path, domains: Domains, layouts: Sequence[str
 
 def run_lockstep(quick: bool, folder: Path, domains: Domains,
                  layouts: Sequence[str] = LAYOUTS) -> dict[str, Any]:
-    """Section 5, per layout."""
+    """Section 5, per layout, and 'composed_recorded': composed with the default bag."""
     lap = 2.0 if quick else 8.0
     out = {}
-    for layout in layouts:
-        metrics = experiment(folder, domains, 'lockstep', layout, 1000.0, lap)
+    for layout in (*layouts, 'composed_recorded'):
+        recorded = layout == 'composed_recorded'
+        metrics = experiment(folder, domains, 'lockstep', 'composed' if recorded else layout,
+                             1000.0, lap, bag=recorded)
         out[layout] = metrics if 'error' in metrics else {
             'real_time_factor': metrics['real_time_factor'], 'cpu': metrics['cpu_fraction'],
             'ticks': metrics['ticks'], 'expected_ticks': metrics['expected_ticks']}

@@ -26,7 +26,7 @@ from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 
 from anat_ros_util.discovery import use_discovery_profile
-from anat_ros_util.executors import EXECUTORS, make_executor
+from anat_ros_util.executors import EXECUTORS, make_executor, spin_for
 from anat_ros_util.qos import STATE_QOS
 
 NAMES = [f'joint{i}' for i in range(1, 8)]
@@ -117,13 +117,13 @@ def run_ping(args: argparse.Namespace) -> dict[str, float]:
             executor.add_node(node)
         deadline = time.monotonic() + 30.0
         while ping.pub.get_subscription_count() == 0 or ping.count_publishers('pong') == 0:
-            executor.spin_once(timeout_sec=0.05)
+            spin_for(executor, 0.05)
             if time.monotonic() > deadline:
                 raise RuntimeError('the pong side did not come up within 30 s')
         time.sleep(0.5)  # let the other side's discovery settle too
         ping.start()
         while not ping.done():
-            executor.spin_once(timeout_sec=0.05)
+            spin_for(executor, 0.05)
         return {'layout': args.layout, 'executor': args.executor, **ping.figures()}
     finally:
         for node in nodes:
@@ -143,7 +143,7 @@ def run_pong(args: argparse.Namespace) -> None:
     executor.add_node(node)
     try:
         while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            spin_for(executor, 0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -54,10 +54,13 @@ def table(results: dict[str, Any]) -> str:
                      f"{bridge['round_trip_p50_ms']:.2f} / {bridge['round_trip_p99_ms']:.2f} | "
                      f"{_cpu(bridge['cpu'])} |")
     lockstep = results.get('lockstep', {}).get('composed')
+    recorded = results.get('lockstep', {}).get('composed_recorded')
     cores = results.get('cores', {}).get('anat5')
     notes = []
     if lockstep is not None:
-        notes.append(f"lockstep (composed) runs at {lockstep['real_time_factor']:.2f} x real time")
+        notes.append(f"lockstep (composed) runs at {lockstep['real_time_factor']:.2f} x real time"
+                     + ('' if recorded is None or 'real_time_factor' not in recorded else
+                        f", {recorded['real_time_factor']:.2f} x with its bag (make run)"))
     if cores is not None:
         rows = cores['rows']
         notes.append(f"a whole tick of the cores takes {rows['whole tick']['us']:.0f} us, the "

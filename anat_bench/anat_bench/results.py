@@ -10,7 +10,13 @@ from pathlib import Path
 from typing import Any
 
 from anat_bench.cores import CHAIN30_FLOOR_US, IK_FLOOR_US, LAW_RATIO_FLOOR, PLANT_RATIO_FLOOR
-from anat_bench.graph_runs import LOCKSTEP_FLOOR, ON_TIME_FLOOR, P99_FLOOR_MS
+from anat_bench.graph_runs import (
+    LOCKSTEP_FLOOR,
+    ON_TIME_FLOOR,
+    P99_FLOOR_MS,
+    RECORDED_LOCKSTEP_FLOOR,
+    TRACKING_FLOOR_RAD,
+)
 from anat_bench.link_runs import WIRE_FLOOR
 
 
@@ -125,7 +131,10 @@ def markdown(results: dict[str, Any]) -> str:
                     c['on_time_fraction'] >= ON_TIME_FLOOR if ok else False),
                    ('composed: latency p99 < 1 ms',
                     f"{c['command_latency_p99_ms']:.2f} ms" if ok else 'error',
-                    c['command_latency_p99_ms'] < P99_FLOOR_MS if ok else False)]
+                    c['command_latency_p99_ms'] < P99_FLOOR_MS if ok else False),
+                   ("composed: every joint within the paper's 0.075 rad",
+                    f"{c['max_joint_error_rad']:.2e} rad" if ok else 'error',
+                    c['max_joint_error_rad'] < TRACKING_FLOOR_RAD if ok else False)]
         pp = [p for p in ping or [] if p.get('layout') == 'processes' and 'error' not in p]
         proc = loop.get('processes', {})
         if pp and 'on_time_fraction' in proc:
@@ -158,6 +167,10 @@ def markdown(results: dict[str, Any]) -> str:
         floors.append(('lockstep composed >= 1.0 x real time',
                        f"{c['real_time_factor']:.2f}" if 'real_time_factor' in c else 'error',
                        c.get('real_time_factor', 0.0) >= LOCKSTEP_FLOOR))
+        r = lock.get('composed_recorded', {})
+        floors.append(('lockstep composed, bag recorded (make run) >= 1.5 x real time',
+                       f"{r['real_time_factor']:.2f}" if 'real_time_factor' in r else 'error',
+                       r.get('real_time_factor', 0.0) >= RECORDED_LOCKSTEP_FLOOR))
     serial_results: dict[str, Any] = results.get('serial') or {}
     link = serial_results.get('link')
     if link:

@@ -45,16 +45,18 @@ def test_quick_benchmark_measures_every_section(tmp_path):
     for ping in results['pingpong']:
         assert measured(ping, 'on_time_fraction', 'rtt_p50_ms', 'rtt_p99_ms'), ping
         assert ping['answered'] > 0, ping
-    assert set(results['loop']) == set(results['rates']) == set(results['lockstep']) == {
-        'composed'}
+    assert set(results['loop']) == set(results['rates']) == {'composed'}
+    assert set(results['lockstep']) == {'composed', 'composed_recorded'}
     loop = results['loop']['composed']
     assert measured(loop, 'on_time_fraction', 'command_latency_p50_ms',
                     'command_latency_p99_ms', 'max_joint_error_rad'), loop
     assert loop['ticks_recorded'] > 0 and loop['rate_hz'] == 250.0
     sweep = results['rates']['composed']['on_time_by_rate']
     assert all(f is not None and math.isfinite(f) for f in sweep.values()), sweep
-    lock = results['lockstep']['composed']
-    assert measured(lock, 'real_time_factor') and lock['ticks'] == lock['expected_ticks'], lock
+    for lock in results['lockstep'].values():  # the loop alone, and with its bag
+        assert measured(lock, 'real_time_factor') and lock['ticks'] == lock['expected_ticks'], \
+            lock
+    assert 'anat_record' in results['lockstep']['composed_recorded']['cpu']
     for run in results['serial']['link']:  # the link alone, against the wire limit
         assert measured(run, 'fraction_of_wire', 'round_trip_p50_ms', 'round_trip_p99_ms')
         assert run['crc_errors'] == 0, run

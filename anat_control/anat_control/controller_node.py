@@ -44,9 +44,16 @@ from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
-from anat_ros_util.qos import EVENT_QOS, LATCHED_QOS, RECORD_QOS, REFERENCE_QOS, STATE_QOS
+from anat_ros_util.qos import (
+    EVENT_QOS,
+    LATCHED_QOS,
+    RECORD_QOS,
+    REFERENCE_QOS,
+    STATE_QOS,
+    state_qos,
+)
 from anat_ros_util.stamps import NS_PER_S, QueueLag, set_stamp, stamp_refusal, steady_ns
-from anat_ros_util.throttle import KindThrottle, RecentReport
+from anat_ros_util.throttle import SOON_NS, KindThrottle, RecentReport
 
 
 class ControllerNode(Node):
@@ -90,7 +97,8 @@ class ControllerNode(Node):
         self.command_msg = JointState(name=self.names)
         self.error_msg = JointState(name=self.names)
         self.tool_msg = PointStamped(header=Header(frame_id=self.config.frame_id))
-        self.command_pub = self.create_publisher(JointState, 'effort_command', STATE_QOS)
+        self.command_pub = self.create_publisher(JointState, 'effort_command',
+                                                 state_qos(self.config.mode))
         self.tool_pub = self.create_publisher(PointStamped, 'tool_position', RECORD_QOS)
         self.error_pub = self.create_publisher(JointState, '~/tracking_error', RECORD_QOS)
         self.diagnostics = DiagnosticsPublisher(self)
@@ -113,6 +121,10 @@ class ControllerNode(Node):
         # a (re)started controller took to hear the loop (in /diagnostics).
         self.started_ns = steady_ns()
         self.heard_after: dict[str, float] = {}
+        # The loop's state is reported at once when it changes (tracking, holding), and a
+        # refused input, not only at the next 1 Hz report; at most every SOON_NS.
+        self.last_kind: TickKind | None = None
+        self.soon = KindThrottle(SOON_NS)
 
     def _apply(self, config: ControllerConfig) -> None:
         """Post-set: the new gains and timeouts take effect from the next tick."""
@@ -227,6 +239,7 @@ class ControllerNode(Node):
             self.policy.reset()
             self.get_logger().warning(f'emergency stop reset from the {source}: resuming')
         self.estop_pub.publish(Bool(data=on))
+        self._diagnose()  # the latch (or its reset) in /diagnostics now
 
     def _drive_acts(self) -> None:
         """The drive applies its own torque (its hold, a brake): re-enter via the blend.
@@ -249,6 +262,7 @@ class ControllerNode(Node):
         self.refusal.note(message, now)
         if self.throttle.allow(kind, now):
             self.get_logger().error(message)
+        self._report_change()
 
     # Ticks -----------------------------------------------------------------------
     def _on_timer(self) -> None:
@@ -272,6 +286,7 @@ class ControllerNode(Node):
         self.echo.clear()
         if self.policy.state is not None and not self.lost_reported:
             self.lost_reported = True
+            self.last_kind = None  # so the first command after it is reported at once
             self.get_logger().error('joint_states lost: none within state_timeout '
                                     f'({self.config.state_timeout * 1e3:g} ms); not commanding')
             self._diagnose()  # the ERROR now, not at the next 1 Hz report
@@ -325,6 +340,14 @@ class ControllerNode(Node):
         tool.point.x, tool.point.y, tool.point.z = self.anat.tool_position(
             self.fk_data, q).tolist()
         self.tool_pub.publish(tool)
+        if tick.kind is not self.last_kind:
+            self.last_kind = tick.kind
+            self._report_change()
+
+    def _report_change(self) -> None:
+        """/diagnostics now: the loop's state changed, or an input was refused (SOON_NS)."""
+        if self.soon.allow('report', steady_ns()):
+            self._diagnose()
 
     def _soft_limited(self, q: np.ndarray, v: np.ndarray, bound: np.ndarray) -> None:
         """Count a tick the soft limits bound; say which joint, at most once per 5 s."""

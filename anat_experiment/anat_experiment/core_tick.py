@@ -1,17 +1,14 @@
-"""One whole tick of the loop's cores, and what it costs on this machine now. Pure (no rclpy).
+"""One whole tick of the loop's cores, all allocated beforehand. Pure (no rclpy).
 
-The benchmark times its parts (``anat_benchmark``, section 1); the real-time graph tests
-read the machine's speed from :func:`tick_wall_us`.
+The benchmark times it and its parts (``anat_benchmark``, section 1).
 """
 
 from __future__ import annotations
 
-import time
-
 from anat_control.hierarchical import HierarchicalConfig
 from anat_control.ik import ClikIntegrator
 from anat_control.laws import TorqueOutput, make_law
-from anat_description.model import AnatModel, load_model
+from anat_description.model import AnatModel
 from anat_hw_bridge.plant import Plant, PlantState
 from anat_trajectory.rectangle import Rectangle, RectangleConfig
 
@@ -51,25 +48,3 @@ class CoreTick:
         r = self.ik.step(self.refs[k], s.x, s.x_dot, s.x_ddot, self.dt)
         command = self.output.compute(self.state.q, self.state.v, r.q, r.v, r.a)
         self.plant.step(self.state, command.tau, self.dt)
-
-
-def tick_wall_us(seconds: float = 1.0, anat: AnatModel | None = None) -> float:
-    """The mean wall-clock time of a whole tick of the cores, now, on this machine [us].
-
-    Ticks in a loop for ``seconds`` of wall clock, beside whatever else the machine runs:
-    the mean (wall time / ticks), not the median of the benchmark's rows, so that the time
-    the process did not get the CPU (other processes, a host that steals the vCPU) counts.
-    About 64 us on a quiet 2-core EPYC machine (``bench/results.md``); the real-time tests
-    choose their rate from it (``ros_helpers.realtime_rate``).
-    """
-    cores = CoreTick(anat or load_model(), 1000)
-    for k in range(50):
-        cores.tick(k)
-    ticks, start = 0, time.perf_counter()
-    while (elapsed := time.perf_counter() - start) < seconds:
-        k = ticks % 1000
-        if k == 0:  # from the start of the references, the plant with them
-            cores.state = PlantState(cores.refs[0].q.copy(), cores.refs[0].v.copy())
-        cores.tick(k)
-        ticks += 1
-    return elapsed / ticks * 1e6

@@ -50,7 +50,7 @@ from anat_description.model import AnatModel
 from anat_experiment.bag import STORAGES, BagReader
 from anat_experiment.metrics import Metrics, RunRecords, format_table
 from anat_ros_util.discovery import use_discovery_profile
-from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
+from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor, spin_for
 from anat_ros_util.qos import DIAGNOSTICS_QOS, LATCHED_QOS, reliable_qos
 from anat_ros_util.scheduling import parse_cpus
 
@@ -531,7 +531,7 @@ def _await_plant_report(recorder: Recorder, timeout: float = 1.5) -> None:
     """Wait for the plant's next diagnostics (1 Hz), so its loop figures cover the run."""
     seen, deadline = recorder.plant_reports, time.monotonic() + timeout
     while recorder.plant_reports == seen and time.monotonic() < deadline:
-        recorder.spinner.spin_once(timeout_sec=0.05)
+        spin_for(recorder.spinner, 0.05)
 
 
 def _listeners(recorder: Recorder, topic: str) -> int:
@@ -619,7 +619,7 @@ def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
         failure = _death(processes)
         if failure is not None:
             return failure
-        recorder.spinner.spin_once(timeout_sec=0.1)
+        spin_for(recorder.spinner, 0.1)
     return (f'the loop did not come up within {timeout:g} s (waiting for publishers on '
             f"{topics} and the controller's records)")
 
@@ -647,7 +647,7 @@ def _record(recorder: Recorder, processes: Processes, timeout: float | None,
             return 'the IK stopped'
         if time.monotonic() > deadline:
             return f'the run did not finish within {limit:g} s'
-        recorder.spinner.spin_once(timeout_sec=0.05)
+        spin_for(recorder.spinner, 0.05)
     return None
 
 

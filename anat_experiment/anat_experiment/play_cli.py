@@ -35,7 +35,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from anat_experiment.bag import BagError, BagReader, QosSpec, message_class, run_bag_tool
 from anat_ros_util.discovery import use_discovery_profile
-from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
+from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor, spin_for
 from anat_ros_util.qos import keep_last_qos
 
 #: History of a replayed topic whose recorded publishers kept all (depth 0) [messages].
@@ -160,7 +160,7 @@ def play(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
         spinner = make_executor(args.executor)
         spinner.add_node(node)
         while not stop.is_set() and rclpy.ok():
-            spinner.spin_once(timeout_sec=0.05)
+            spin_for(spinner, 0.05)
             if (not args.stay and node.finished_at is not None
                     and time.monotonic() - node.finished_at > args.linger):
                 break

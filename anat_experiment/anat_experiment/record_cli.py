@@ -4,9 +4,11 @@ What ``ros2 bag record`` does, for a machine without it: a node (``anat_record``
 subscribes with ``raw=True`` to the chosen topics, each with the QoS its publishers
 offer (best effort if one of them is, transient-local if all are, so a latched topic is
 read latched), picks up topics that appear later, and writes the CDR bytes unchanged
-with rosbags (:mod:`anat_experiment.bag`). The receive time is the node's clock: with
-``--use-sim-time`` (lockstep) the simulation's /clock, as ``ros2 bag record
---use-sim-time``. SIGINT or SIGTERM stop it: what has arrived is written, then the bag
+with rosbags (:mod:`anat_experiment.bag`). The receive time is the system clock, or with
+``--use-sim-time`` (lockstep) the newest /clock received, as ``ros2 bag record
+--use-sim-time`` stamps them. The /clock messages are read from their CDR bytes, as
+they are recorded; the node's own clock (its TimeSource, a Python callback per /clock
+message) is not used. SIGINT or SIGTERM stop it: what has arrived is written, then the bag
 is closed with its ``metadata.yaml``. An unwritable folder or a full disk ends it with a
 message and exit code 2 (nothing written) or 1 (the bag closed with what it got).
 """
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import os
 import signal
+import struct
 import sys
 import threading
 import time
@@ -25,14 +28,13 @@ from pathlib import Path
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from anat_experiment.bag import STORAGES, BagError, BagWriter, QosSpec, message_class, run_bag_tool
 from anat_ros_util.discovery import use_discovery_profile
-from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor
+from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor, spin_for
 from anat_ros_util.qos import keep_last_qos
 
 #: Each subscription's queue: a whole burst of a latched history (the per-tick records
@@ -45,6 +47,19 @@ DISCOVERY_PERIOD = 0.25
 #: On SIGINT: keep writing until nothing arrived for this long [s] (at most DRAIN_MAX).
 DRAIN_QUIET = 0.3
 DRAIN_MAX = 5.0
+
+
+#: The topic whose messages give the receive times with --use-sim-time.
+CLOCK_TOPIC = '/clock'
+
+
+def clock_ns(data: bytes) -> int:
+    """The time [ns] in a serialized rosgraph_msgs/Clock (CDR: 4-byte header, sec, nanosec).
+
+    The header's second byte says the byte order (1: little-endian).
+    """
+    sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def in_selection(topic: str, namespace: str, topics: Sequence[str],
@@ -91,9 +106,10 @@ class BagRecorder(Node):
     def __init__(self, bag: BagWriter, namespace: str = '', topics: Sequence[str] = (),
                  use_sim_time: bool = False, exclude: Sequence[str] = ()) -> None:
         """Record ``topics`` (default: the namespace's and the global ones) into ``bag``."""
-        super().__init__('anat_record', parameter_overrides=[
-            Parameter('use_sim_time', Parameter.Type.BOOL, use_sim_time)])
+        super().__init__('anat_record')
         self.bag = bag
+        self.use_sim_time = use_sim_time
+        self.sim_ns = 0  # [ns] the newest /clock, with use_sim_time (0 before the first)
         self.namespace = namespace
         self.topics = tuple(topics)
         self.exclude = tuple(exclude)
@@ -102,6 +118,11 @@ class BagRecorder(Node):
         self.last_arrival = time.monotonic()
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DISCOVERY_PERIOD, self.discover, clock=self.steady)
+        if use_sim_time and not in_selection(CLOCK_TOPIC, namespace, self.topics, self.exclude):
+            # The times come from /clock even when it is not recorded.
+            self.create_subscription(message_class('rosgraph_msgs/msg/Clock'), CLOCK_TOPIC,
+                                     self._on_clock, keep_last_qos(10, reliable=False),
+                                     raw=True)
         self.discover()
 
     def discover(self) -> None:
@@ -128,16 +149,28 @@ class BagRecorder(Node):
 
     def _writer_of(self, topic: str) -> Callable[[bytes], None]:
         """The raw subscription's callback for ``topic``."""
+        if topic == CLOCK_TOPIC and self.use_sim_time:
+            def write_clock(data: bytes) -> None:
+                self._on_clock(data)
+                self._write(topic, data)
+            return write_clock
+
         def write(data: bytes) -> None:
             self._write(topic, data)
         return write
+
+    def _on_clock(self, data: bytes) -> None:
+        try:
+            self.sim_ns = clock_ns(data)
+        except (struct.error, IndexError):
+            self.get_logger().error('a /clock message too short to hold a time; ignored')
 
     def _write(self, topic: str, data: bytes) -> None:
         if self.failure is not None:
             return
         self.last_arrival = time.monotonic()
         try:
-            self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+            self.bag.write(topic, self.sim_ns if self.use_sim_time else time.time_ns(), data)
         except BagError as exc:
             self.failure = str(exc)
             self.get_logger().error(f'{exc}; recording stopped')
@@ -180,12 +213,12 @@ def record(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
         spinner = make_executor(args.executor)
         spinner.add_node(node)
         while not stop.is_set() and node.failure is None and rclpy.ok():
-            spinner.spin_once(timeout_sec=0.1)
+            spin_for(spinner)
         # Write what has arrived: the graph may have stopped a moment ago.
         deadline = time.monotonic() + DRAIN_MAX
         while (node.failure is None and rclpy.ok() and time.monotonic() < deadline
                and time.monotonic() - node.last_arrival < DRAIN_QUIET):
-            spinner.spin_once(timeout_sec=0.05)
+            spin_for(spinner, 0.05)
     finally:
         if node is not None:
             node.destroy_node()

@@ -19,48 +19,115 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 # The tests here take these from this module, beside the others.
 from anat_ros_util.processes import leftover_processes, processes_mentioning  # noqa: F401
 
 HERE = Path(__file__).resolve().parent
+#: Busy processes beside a starved test: as many as the cores of the machines this suite
+#: runs on (2), at the normal priority of the graph's processes.
+HOGS = 2
 _IDS = itertools.count()
 
-#: The rates a real-time test may run at [Hz], each a whole number of microseconds.
-RATES = (1000.0, 500.0, 400.0, 250.0, 200.0, 125.0, 100.0)
-#: Whole ticks of the cores (``tick_wall_us``) a period must have room for, by the kind of
-#: graph: the loop's nodes in one process; or in several processes (each of them wakes up,
-#: takes and sends its messages every period). On a quiet 2-core machine (64 us a tick,
-#: ``bench/results.md``) the composed loop held 99.5 % of the periods at 1 kHz (15.6
-#: ticks a period), 95 % at 1250 Hz (12.5) and 72 % at 1500 Hz (10.4); the processes
-#: layout 99 % at 500 Hz (31) and 93 % at 1 kHz (15.6).
-TICKS_PER_PERIOD = {'composed': 12.0, 'processes': 24.0}
+def drive_efforts(bag: Path) -> dict[str, Any]:
+    """Each effort commanded and applied in ``bag`` (a row per message, joints 1-5).
 
-
-def realtime_rate(nominal: float, layout: str) -> float:
-    """The rate of a real-time test: ``nominal``, or lower where the machine has no room.
-
-    The highest of RATES up to ``nominal`` that the machine has room for now, not below
-    100 Hz.
-
-    A real-time test checks behaviour (it closes the loop, tracks, holds, reacts to a
-    fault), and ``make bench`` the timing. A machine that runs the cores several times
-    slower than usual has not the CPU for the nominal rate: the test runs at the rate
-    whose period has room for
-    ``TICKS_PER_PERIOD[layout]`` whole ticks of the cores, as measured now for 1 s.
+    Reading the whole bag checks it: every topic has as many messages as its metadata
+    counts.
     """
-    from anat_experiment.core_tick import tick_wall_us  # pinocchio: only where it is needed
+    import numpy as np
 
-    tick = tick_wall_us(1.0)
-    budget = TICKS_PER_PERIOD[layout] * tick * 1e-6
-    rate = next((r for r in RATES if r <= nominal and 1.0 / r >= budget), RATES[-1])
-    print(f'real-time test at {rate:g} Hz (nominal {nominal:g} Hz, {layout}): a whole tick '
-          f'of the cores takes {tick:.0f} us now')
-    return rate
+    from anat_experiment.bag import BagReader
+    out: dict[str, list[list[float]]] = {'/effort_command': [], '/joint_states': []}
+    read: dict[str, int] = {}
+    with BagReader(bag) as reader:
+        counts = reader.counts
+        for m in reader.messages():
+            read[m.topic] = read.get(m.topic, 0) + 1
+            if m.topic in out:
+                out[m.topic].append(list(m.msg.effort)[:5])
+    assert read == {t: n for t, n in counts.items() if n}, (read, counts)
+    return {topic: np.array(rows, dtype=float).reshape(-1, 5) for topic, rows in out.items()}
+
+
+def assert_efforts_safe(bag: Path) -> dict[str, float]:
+    """Every effort commanded and applied in ``bag`` is finite and within the limits.
+
+    Returns each topic's largest |effort| / limit (the margin to the bound).
+    """
+    import numpy as np
+
+    from anat_description.model import load_model
+    limit = np.asarray(load_model().model.effortLimit) + 1e-9
+    margins = {}
+    for topic, values in drive_efforts(bag).items():
+        assert len(values) > 0, topic
+        assert np.isfinite(values).all(), topic
+        assert (np.abs(values) <= limit).all(), (topic, np.abs(values).max(axis=0))
+        margins[topic] = margin(f'|effort| on {topic}', np.abs(values), limit)
+    return margins
+
+
+def margin(name: str, value: Any, bound: Any) -> float:
+    """Print how much of ``bound`` the checked ``value`` used (the worst element); return it.
+
+    One ``MARGIN`` line per check, for the figures of a run (docs/testing.md): 0.4 is 40
+    % of the bound, over 1 a failed check (the test's assertion says so).
+    """
+    import numpy as np
+    used = float(np.max(np.asarray(value, dtype=float) / np.asarray(bound, dtype=float)))
+    print(f'MARGIN {name}: {used:.3f} of the bound')
+    return used
+
+
+def busy_processes(count: int = HOGS) -> list[subprocess.Popen]:
+    """``count`` processes that spin a core each at normal priority, until stopped."""
+    return [subprocess.Popen([sys.executable, '-c', 'while True: pass'],
+                             stdin=subprocess.DEVNULL, start_new_session=True)
+            for _ in range(count)]
+
+
+@contextmanager
+def starving(count: int = HOGS) -> Iterator[None]:
+    """``count`` busy processes for the duration of the block (rule 3's starved host)."""
+    hogs = busy_processes(count)
+    try:
+        yield
+    finally:
+        for proc in hogs:
+            stop(proc, grace=0.0)
+
+
+@pytest.fixture(params=['quiet', 'starved'])
+def host(request: pytest.FixtureRequest) -> Iterator[str]:
+    """The host as it is, or starved: HOGS busy processes beside the test (rule 3).
+
+    The test's assertions are the same either way (docs/testing.md): what must hold on
+    a starved host is checked on one.
+    """
+    if request.param == 'starved':
+        with starving():
+            yield request.param
+    else:
+        yield request.param
+
+
+#: The domains the graph tests take theirs from; 90-99 are left to the tests that fix one
+#: (the packaging test's 97).
+DOMAINS = range(20, 90)
 
 
 def new_domain_id() -> int:
-    """A domain id in 20..99 that no other test of this session uses."""
-    return 20 + (os.getpid() * 13 + next(_IDS)) % 80
+    """A domain id of DOMAINS that no other test of this session uses at the same time.
+
+    Under pytest-xdist each worker has its own share of DOMAINS, and walks through it.
+    """
+    worker = os.environ.get('PYTEST_XDIST_WORKER', 'gw0')  # gw0, gw1, ... under xdist
+    workers = max(1, int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1')))
+    share = len(DOMAINS) // workers
+    index = int(worker[2:]) if worker[2:].isdigit() else 0
+    return DOMAINS[index * share + (os.getpid() * 13 + next(_IDS)) % share]
 
 
 def ros_env(domain_id: int) -> dict[str, str]:
@@ -183,6 +250,35 @@ def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:
             return
         time.sleep(0.1)
     raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
+
+
+def wait_samples(path: Path, since: float, count: int, what: str, key: str = 'q',
+                 timeout: float = 30.0) -> list[dict[str, Any]]:
+    """Wait until the probe has ``count`` samples carrying ``key`` received after ``since``.
+
+    Returns the first ``count`` of them: a window measured in messages seen, not in wall
+    clock, so that a slow host lengthens it instead of thinning it.
+    """
+    def got() -> list[dict[str, Any]]:
+        return [s for s in samples(path) if key in s and s['rx'] > since][:count]
+    wait_for(lambda: len(got()) >= count, timeout, f'{count} samples ({key}) of {what}')
+    return got()
+
+
+def wait_watched_past(path: Path, t: float, what: str, timeout: float = 30.0) -> None:
+    """Wait until the probe received something after monotonic time ``t``.
+
+    Then it was watching until ``t`` at least: the absence of a message before ``t`` is
+    news, not a probe that fell behind.
+    """
+    wait_for(lambda: any(s['rx'] > t for s in samples(path)), timeout,
+             f'the probe to hear anything after {what}')
+
+
+def wait_probe_ready(path: Path, timeout: float = 30.0) -> None:
+    """Wait until the follow probe has its subscriptions (its first line says so)."""
+    wait_for(lambda: any('ready' in s for s in samples(path)), timeout,
+             'the follow probe to subscribe')
 
 
 def status_since(path: Path, node: str, since: float, text: str,

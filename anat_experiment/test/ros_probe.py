@@ -321,6 +321,8 @@ def follow(out: str, state_topic: str = 'anat_mock_plant/true_joint_states') -> 
         node.create_subscription(JointState, 'effort_command', on_command, QoSProfile(
             depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
         node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
+        f.write(json.dumps({'ready': time.monotonic(), 'rx': time.monotonic()}) + '\n')
+        f.flush()
         try:
             rclpy.spin(node)
         except KeyboardInterrupt:
@@ -456,15 +458,16 @@ BATTERY: list[tuple[str, str, str, str, Any]] = [
 
 
 def battery(out: str) -> None:
-    """Publish each bad input of BATTERY in turn (5 messages over 0.25 s).
+    """Publish each bad input of BATTERY in turn (5 messages each).
 
     For each case, writes the target node's counter in its last report before and its
     first report after (diagnostics come at 1 Hz), that report's level and message,
-    every report of that node in the 1.1 s after it (a transient ERROR may come first),
-    and the efforts commanded and applied meanwhile; at the end, every node's last
-    report. The loop's publishers use the default profile, as ``ros2 topic pub`` does
-    (its best-effort subscriptions hear a reliable publisher); the references' are
-    transient-local, as the nodes' are.
+    every report of that node until one names the refusal (a transient ERROR may come
+    first), and the efforts commanded and applied meanwhile, until the controller's
+    first command after the bad input; at the end, whether every node
+    reported again after the last case. The loop's publishers use the default profile,
+    as ``ros2 topic pub`` does (its best-effort subscriptions hear a reliable
+    publisher); the references' are transient-local, as the nodes' are.
     """
     node = Node('anat_test_battery')
     reports: dict[str, tuple[float, dict[str, str], int, str]] = {}
@@ -510,21 +513,24 @@ def battery(out: str) -> None:
                                                      'workspace_reference', latched),
     }
 
-    def spin_for(seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
+    def spin_until(condition: Any, timeout: float) -> bool:
+        """Spin until ``condition()`` holds (True) or ``timeout`` [s] passed (False)."""
+        end = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > end:
+                return False
             rclpy.spin_once(node, timeout_sec=0.02)
+        return True
 
     def report_after(target: str, since: float, timeout: float = 5.0) -> Any:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            got = reports.get(target)
-            if got is not None and got[0] > since:
-                return got
-            rclpy.spin_once(node, timeout_sec=0.05)
-        return None
+        spin_until(lambda: target in reports and reports[target][0] > since, timeout)
+        got = reports.get(target)
+        return got if got is not None and got[0] > since else None
 
-    spin_for(3.0)  # discovery: every publisher matched, a report of every node
+    targets = {target for _, _, target, _, _ in BATTERY}
+    # Discovery: every publisher of ours matched, a report of every node heard.
+    spin_until(lambda: all(p.get_subscription_count() > 0 for p in publishers.values())
+               and targets <= set(reports), 60.0)
     errors.clear()
     results = []
     for case, topic, target, counter, make in BATTERY:
@@ -532,10 +538,16 @@ def battery(out: str) -> None:
         c0, a0 = len(commanded), len(applied)
         for _ in range(5):
             publishers[topic].publish(make(node.get_clock().now().nanoseconds))
-            spin_for(0.05)
+            rclpy.spin_once(node, timeout_sec=0.0)
         sent = time.monotonic()
+        c_sent = len(commanded)
         after = report_after(target, sent + 0.05)
-        spin_for(max(0.0, sent + 1.1 - time.monotonic()))  # the next 1 Hz report too
+        # A report of the target naming the refusal (a transient ERROR may come first),
+        # and a command of the controller's after the bad input: the good inputs kept
+        # flowing.
+        spin_until(lambda since=sent, who=target, seen=c_sent: any(
+            key == who and t > since and level >= 1 and 'refused' in text
+            for t, key, level, text in messages) and len(commanded) > seen, 10.0)
         said = [(level, text) for t, key, level, text in messages
                 if key == target and t > sent]
         results.append({
@@ -547,10 +559,12 @@ def battery(out: str) -> None:
             'message': None if after is None else after[3],
             'commanded': commanded[c0:], 'applied': applied[a0:],
         })
-    spin_for(1.5)
+    done = time.monotonic()
+    # Every node reports again after the last case: alive.
+    spin_until(lambda: all(k in reports and reports[k][0] > done for k in targets), 10.0)
     with open(out, 'w', encoding='utf-8') as f:
         json.dump({'cases': results, 'velocities': velocities, 'errors': errors,
-                   'last': {k: {'t_age': time.monotonic() - v[0], 'level': v[2],
+                   'last': {k: {'after_cases': v[0] > done, 'level': v[2],
                                 'message': v[3]} for k, v in reports.items()}}, f)
     node.destroy_node()
 

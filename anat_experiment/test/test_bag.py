@@ -22,7 +22,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from anat_experiment.bag import BagError, BagReader, BagWriter, QosSpec, typestore
-from anat_experiment.record_cli import in_selection, matching_qos
+from anat_experiment.record_cli import clock_ns, in_selection, matching_qos
 from anat_experiment.report import FIGURES, draw_figures, load_run, path_plane
 
 from ros_helpers import (
@@ -34,6 +34,9 @@ from ros_helpers import (
     started,
     stop,
 )
+
+#: One worker runs this module's tests: they share its module fixtures.
+pytestmark = pytest.mark.xdist_group('recorded_run')
 
 JOINTS = ['joint1', 'joint2', 'joint3', 'joint4', 'joint5']
 
@@ -138,6 +141,18 @@ def test_a_full_disk_is_a_bag_error_not_a_traceback(tmp_path):
             writer.write('/joint_states', k, data)
     with pytest.raises(BagError, match='no space left on the device'):
         writer.close()
+
+
+def test_the_receive_time_is_read_from_the_clock_messages_bytes():
+    """clock_ns reads rclpy's serialized /clock, either byte order, to the nanosecond."""
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    for sec, nanosec in ((0, 0), (17, 999_999_999), (1_797_700_000, 123_456_789)):
+        data = serialize_message(Clock(clock=Time(sec=sec, nanosec=nanosec)))
+        assert clock_ns(data) == sec * 1_000_000_000 + nanosec
+    big_endian = bytes([0, 0, 0, 0]) + (5).to_bytes(4, 'big') + (7).to_bytes(4, 'big')
+    assert clock_ns(big_endian) == 5_000_000_007
 
 
 def test_the_default_selection_and_the_qos_rule():

@@ -14,6 +14,7 @@ import subprocess
 import time
 from contextlib import ExitStack
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -26,13 +27,17 @@ from ros_helpers import (
     HERE,
     joint1_after,
     kill,
+    margin,
     new_domain_id,
     node_args,
     probe,
     samples,
     started,
+    starving,
     status_since,
     wait_for,
+    wait_probe_ready,
+    wait_samples,
 )
 
 #: [Hz] one process per node. These tests check the reactions to faults, which must hold
@@ -40,6 +45,13 @@ from ros_helpers import (
 RATE = 250.0
 COMMAND_TIMEOUT = 0.1  # [s] the plant's default
 SETTLED = 0.25  # [s] after a kill: the timeout, the transport and a margin
+AFTER_S = 0.9  # [s] of the plant's states after SETTLED that show the drive's reaction
+#: [s] of the plant's states after the controller reports its hold (it reports at once):
+#: the hold's controlled stop of the moving robot, before joint 1 is held.
+HOLD_SETTLE_S = 0.5
+#: [s] a SIGSTOP of the controller: longer than every timeout of the loop (the plant's
+#: command_timeout 0.1 s, the controller's state_timeout 0.05 s and reference_timeout).
+STALL_S = 2.0
 #: [s] a restarted controller hears joint_states and joint_reference within this, every
 #: time (the profile of anat_ros_util.discovery announces each participant every 0.25 s).
 HEARD_WITHIN = 1.0
@@ -82,20 +94,27 @@ def start_tracking(stack: ExitStack, args: list[str], domain: int, follow: Path,
 def heard_after(follow: Path, since: float) -> dict[str, float]:
     """How long the controller started after ``since`` took to hear each loop topic [s].
 
-    From its first report in /diagnostics (1 s after its start): 'none' there, not yet
-    heard, is infinite.
+    From its first report in /diagnostics that has heard both (it reports when its loop
+    changes state, and once a second): on its own steady clock, from its start.
     """
-    wait_for(lambda: any('name' in s and s['rx'] > since and CONTROLLER in s['name']
-                         for s in samples(follow)), 10.0, "the controller's first report")
-    first = next(s for s in samples(follow)
-                 if 'name' in s and s['rx'] > since and CONTROLLER in s['name'])
-    return {topic: float(first['values'].get(f'{topic}_heard_after_s', 'inf')
-                         .replace('none', 'inf'))
-            for topic in ('joint_states', 'joint_reference')}
+    keys = [f'{topic}_heard_after_s' for topic in ('joint_states', 'joint_reference')]
+
+    def report() -> dict[str, Any] | None:
+        return next((s for s in samples(follow) if 'name' in s and s['rx'] > since
+                     and CONTROLLER in s['name']
+                     and all(s['values'].get(k, 'none') != 'none' for k in keys)), None)
+    wait_for(lambda: report() is not None, 10.0, 'a report of the restarted controller '
+             'that has heard joint_states and joint_reference')
+    values = report()['values']  # type: ignore[index]
+    return {topic: float(values[k]) for topic, k in zip(('joint_states', 'joint_reference'),
+                                                        keys, strict=True)}
 
 
-@pytest.mark.parametrize('reaction, kills', [('hold', 20), ('zero', 1)])
-def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kills):
+@pytest.mark.parametrize('reaction, kills, starved', [
+    pytest.param('hold', 20, False, id='hold-20-quiet'),
+    pytest.param('hold', 3, True, id='hold-3-starved'),
+    pytest.param('zero', 1, False, id='zero-1-quiet')])
+def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kills, starved):
     """kill -9 the controller mid-lap: with 'hold' joint 1 stays within 1 mm, 20 times.
 
     Each time the controller is restarted; it hears joint_states and joint_reference
@@ -103,7 +122,8 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
     torque step above STEP_BOUND (it blends from the measured state onto the reference
     that moved on meanwhile) and tracks again before the next kill. With 'zero' joint 1
     falls, which is why it is not the default. At the end the plant is killed: the
-    controller reports the lost state as an ERROR in /diagnostics.
+    controller reports the lost state as an ERROR in /diagnostics. ``starved``: with HOGS
+    busy processes beside the graph (rule 3), the same assertions.
     """
     domain = new_domain_id()
     rate = RATE
@@ -113,9 +133,11 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
     controller_args = node_args(modules[CONTROLLER], *ros_args)
     heard: list[dict[str, float]] = []
     with ExitStack() as stack:
+        if starved:
+            stack.enter_context(starving())
         stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
                                     domain, tmp_path / 'probe.log'))
-        time.sleep(1.5)  # the probe is up before the nodes announce themselves
+        wait_probe_ready(follow)
         others = {name: stack.enter_context(started(node_args(module, *ros_args), domain,
                                                     tmp_path / f'{name}.log'))
                   for name, module in modules.items() if name != CONTROLLER}
@@ -124,13 +146,13 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
                                                     tmp_path / f'controller_{k}')
             if k > 0:  # a restart into the running graph
                 heard.append(heard_after(follow, started_at))
+                margin('heard the loop after a restart', max(heard[-1].values()), HEARD_WITHIN)
                 assert max(heard[-1].values()) < HEARD_WITHIN, (k, heard[-1])
-            wait_for(lambda: bool(joint1_after(follow, time.monotonic() - 0.3, time.monotonic())),
-                     20.0, 'the true state to reach the probe')
-            time.sleep(0.5)  # mid-lap
+            wait_samples(follow, time.monotonic(), int(0.5 * rate), 'the lap (mid-lap)')
             if k > 0:  # the restarted controller took over from the drive's hold
                 bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
                 handover = takeover_step(follow, started_at)
+                margin('takeover step', handover, bound)
                 assert np.all(handover <= bound), (k, handover)
                 # From its first report of tracking on: its tracking commands are
                 # step-bounded. (Before it, a safe hold it entered while the robot
@@ -140,6 +162,7 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
                               and s['rx'] > started_at and CONTROLLER in s['name']
                               and 'hierarchical control' in s['message'])
                 steps = effort_steps(follow, tracked, time.monotonic(), rate)
+                margin('command step while tracking', steps, bound)
                 assert np.all(steps <= bound), (k, steps)
             # Joint 1 off its lower stop (0.22-0.30 m on this lap): with 'zero' a stall of
             # the loop before the kill lets it fall onto the stop, where it cannot fall
@@ -147,11 +170,13 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
             wait_for(lambda: min(joint1_after(follow, time.monotonic() - 0.3, time.monotonic())
                                  or [0.0]) > 0.1, 30.0, f'joint 1 off its lower stop (kill {k})')
             t_kill = kill(controller)
-            time.sleep(1.2)
             before = joint1_after(follow, t_kill - 0.1, t_kill)
-            after = joint1_after(follow, t_kill + SETTLED, t_kill + 1.2)
-            assert before and after, f'no true states around kill {k}'
+            after = [s['q'][0] for s in wait_samples(follow, t_kill + SETTLED,
+                                                     int(AFTER_S * rate),
+                                                     f'the true state after kill {k}')]
+            assert before, f'no true states before kill {k}'
             if reaction == 'hold':
+                margin("joint 1 in the drive's hold", max(after) - min(after), 1e-3)
                 assert max(after) - min(after) < 1e-3, (k, min(after), max(after))
                 wait_for(lambda since=t_kill: status_since(  # diagnostics come at 1 Hz
                     follow, PLANT, since, "on_command_loss 'hold' engaged"), 3.0,
@@ -225,7 +250,7 @@ def start_graph(stack: ExitStack, tmp_path: Path, domain: int, follow: Path, rat
     ros_args = graph_files(tmp_path, 'hold', rate)
     stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
                                 domain, tmp_path / 'probe.log'))
-    time.sleep(1.5)  # the probe is up before the nodes announce themselves
+    wait_probe_ready(follow)
     t0 = time.monotonic()
     procs = {node.name: stack.enter_context(started(node_args(node.module, *ros_args), domain,
                                                     tmp_path / f'{node.name}.log'))
@@ -244,7 +269,7 @@ def estop(domain: int, on: bool) -> float:
     return float(answer['t'])
 
 
-def test_emergency_stop_holds_and_reset_resumes_without_a_torque_step(tmp_path):
+def test_emergency_stop_holds_and_reset_resumes_without_a_torque_step(tmp_path, host):
     """E-stop mid-lap: the safe hold carries joint 1; reset: tracking resumes smoothly.
 
     The safe state is latched (an ERROR in /diagnostics) until the explicit reset;
@@ -255,27 +280,31 @@ def test_emergency_stop_holds_and_reset_resumes_without_a_torque_step(tmp_path):
     follow = tmp_path / 'follow.jsonl'
     with ExitStack() as stack:
         start_graph(stack, tmp_path, domain, follow, rate)
-        time.sleep(1.0)
-        tracking = effort_steps(follow, time.monotonic() - 1.0, time.monotonic(), rate)
+        window = wait_samples(follow, time.monotonic(), int(rate), 'tracking', key='c')
+        tracking = effort_steps(follow, window[0]['rx'], window[-1]['rx'], rate)
         t_stop = estop(domain, True)
         wait_for(lambda: status_since(follow, CONTROLLER, t_stop, 'emergency stop latched',
                                       level=2), 3.0, 'the e-stop report')
-        time.sleep(1.0)
-        held = joint1_after(follow, t_stop + 0.3, time.monotonic())
+        held = [s['q'][0] for s in wait_samples(follow, t_stop + 0.3, int(rate),
+                                                'the e-stop hold')]
         t_reset = estop(domain, False)
         wait_for(lambda: status_since(follow, CONTROLLER, t_reset, 'hierarchical control'),
                  5.0, 'tracking after the reset')
-        time.sleep(1.0)
-        resumed = effort_steps(follow, t_reset - 0.05, time.monotonic(), rate)
+        window = wait_samples(follow, t_reset, int(rate), 'tracking after the reset', key='c')
+        resumed = effort_steps(follow, t_reset - 0.05, window[-1]['rx'], rate)
         stopping = effort_steps(follow, t_stop - 0.05, t_stop + 0.3, rate)
-    assert held and max(held) - min(held) < 1e-3
+    assert held
     bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
+    margin('joint 1 in the e-stop hold', max(held) - min(held), 1e-3)
+    margin('command step into the e-stop', stopping, bound)
+    margin('command step after the reset', resumed, bound)
+    assert max(held) - min(held) < 1e-3
     assert np.all(stopping <= bound), (stopping, bound)
     assert np.all(resumed <= bound), (resumed, bound, tracking)
 
 
-def test_a_stalled_controller_takes_over_from_the_drives_hold_without_a_step(tmp_path):
-    """SIGSTOP the controller mid-lap for about 0.5 s, then SIGCONT it.
+def test_a_stalled_controller_takes_over_from_the_drives_hold_without_a_step(tmp_path, host):
+    """SIGSTOP the controller mid-lap for STALL_S, longer than every timeout; SIGCONT it.
 
     Meanwhile the drive holds (joint 1 within 1 mm); resumed, the controller's
     commands start from the torque the drive reports applying, not from its own last
@@ -287,30 +316,35 @@ def test_a_stalled_controller_takes_over_from_the_drives_hold_without_a_step(tmp
     follow = tmp_path / 'follow.jsonl'
     with ExitStack() as stack:
         controller = start_graph(stack, tmp_path, domain, follow, rate)[CONTROLLER]
-        time.sleep(1.0)
+        wait_samples(follow, time.monotonic(), int(rate), 'tracking', key='c')
         t_stop = time.monotonic()
         os.killpg(controller.pid, signal.SIGSTOP)
         try:
             wait_for(lambda: status_since(follow, PLANT, t_stop,
                                           "on_command_loss 'hold' engaged"), 3.0,
                      'the plant to report its hold')
-            time.sleep(0.3)
+            # The drive's states over the whole stall: STALL_S of them after the stop.
+            wait_samples(follow, t_stop, int(STALL_S * rate), 'the stall')
         finally:
             os.killpg(controller.pid, signal.SIGCONT)
         t_cont = time.monotonic()
         wait_for(lambda: status_since(follow, CONTROLLER, t_cont, 'hierarchical control'),
                  10.0, 'tracking after the stall')
-        time.sleep(1.0)
+        window = wait_samples(follow, t_cont, int(rate), 'tracking after the stall', key='c')
         held = joint1_after(follow, t_stop + SETTLED, t_cont)
         handover = takeover_step(follow, t_cont, acting_since=t_stop)
-        steps = effort_steps(follow, t_cont, time.monotonic(), rate)
-    assert held and max(held) - min(held) < 1e-3, (min(held), max(held))
+        steps = effort_steps(follow, t_cont, window[-1]['rx'], rate)
+    assert held
     bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
+    margin("joint 1 in the drive's hold (stall)", max(held) - min(held), 1e-3)
+    margin('takeover step after the stall', handover, bound)
+    margin('command step after the stall', steps, bound)
+    assert max(held) - min(held) < 1e-3, (min(held), max(held))
     assert np.all(handover <= bound), (handover, bound)
     assert np.all(steps <= bound), (steps, bound)
 
 
-def test_bad_input_battery_is_refused_counted_reported_and_safe(tmp_path):
+def test_bad_input_battery_is_refused_counted_reported_and_safe(tmp_path, host):
     """Every case of ros_probe.BATTERY against the running graph, one after the other.
 
     Bad joint_states, joint_reference, effort_command and workspace_reference messages
@@ -357,15 +391,19 @@ def test_bad_input_battery_is_refused_counted_reported_and_safe(tmp_path):
     print('largest tracking error [m, rad]:',
           np.abs(np.array(data['errors'])).max(axis=0).round(4).tolist())
     for node in ('anat_controller', 'anat_mock_plant', 'anat_ik'):
-        assert data['last'][node]['t_age'] < 3.0, (node, data['last'][node])
+        assert data['last'][node]['after_cases'], (node, data['last'][node])
 
 
-def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(tmp_path):
+@pytest.mark.parametrize('kills, starved', [pytest.param(10, False, id='10-quiet'),
+                                             pytest.param(2, True, id='2-starved')])
+def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(
+        tmp_path, kills, starved):
     """kill -9 the IK ten times, then the plant ten times: holds and reports every time.
 
     The IK mid-lap: once its lookahead runs out the controller holds (joint 1 within 1
     mm) and reports the lost reference; a restarted IK checks the rest of the plan and
-    tracking resumes. Then the plant, ten times: each time the controller
+    tracking resumes. Then the plant, ten times (``kills``; twice each with HOGS busy
+    processes beside the graph, ``starved``): each time the controller
     reports the lost state as an ERROR within its timeout and a second, and commands
     nothing; a restarted plant is tracked again.
     """
@@ -375,40 +413,49 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(t
     follow = tmp_path / 'follow.jsonl'
     modules = {node.name: node.module for node in NODES}
     with ExitStack() as stack:
+        if starved:
+            stack.enter_context(starving())
         stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
                                     domain, tmp_path / 'probe.log'))
-        time.sleep(1.5)
+        wait_probe_ready(follow)
         procs = {name: stack.enter_context(started(node_args(module, *ros_args), domain,
                                                    tmp_path / f'{name}.log'))
                  for name, module in modules.items() if name not in (IK, PLANT)}
         ik_args, plant_args = (node_args(modules[n], *ros_args) for n in (IK, PLANT))
         procs[IK] = stack.enter_context(started(ik_args, domain, tmp_path / 'ik_0.log'))
         plant, _ = start_tracking(stack, plant_args, domain, follow, tmp_path / 'plant_0')
-        for k in range(10):
-            time.sleep(0.5)
+        for k in range(kills):
+            wait_samples(follow, time.monotonic(), int(0.5 * rate), 'the lap', key='c')
             t_kill = kill(procs[IK])
             wait_for(lambda since=t_kill: status_since(follow, CONTROLLER, since,
                                                       'joint_reference lost', level=1),
                      5.0, f'the controller to report the hold (IK kill {k})')
-            t_held = time.monotonic()
-            time.sleep(0.5)
-            held = joint1_after(follow, t_held, time.monotonic())
-            assert held and max(held) - min(held) < 1e-3, (k, min(held), max(held))
+            # The hold stops the robot first (the report comes as it starts): joint 1 is
+            # held from HOLD_SETTLE_S of states on, for 0.5 s of them.
+            got = wait_samples(follow, time.monotonic(), int((HOLD_SETTLE_S + 0.5) * rate),
+                               f'the hold (IK kill {k})')
+            held = [s['q'][0] for s in got[int(HOLD_SETTLE_S * rate):]]
+            margin("joint 1 in the controller's hold (IK killed)", max(held) - min(held), 1e-3)
+            assert max(held) - min(held) < 1e-3, (k, min(held), max(held))
             procs[IK], _ = start_tracking(stack, ik_args, domain, follow,
                                           tmp_path / f'ik_{k + 1}')
         delays: list[float] = []
-        for k in range(10):
+        for k in range(kills):
             t_kill = kill(plant)
             wait_for(lambda since=t_kill: status_since(follow, CONTROLLER, since,
                                                       'joint_states lost', level=2),
                      5.0, f'the controller to report the lost plant (kill {k})')
-            time.sleep(0.2)  # for any command published after the report to arrive too
             # When the nodes published, not when the probe heard it: on a loaded machine
             # the probe's receive thread once heard a whole second of them at once.
             report = min(s['src'] for s in samples(follow) if 'name' in s
                          and s['src'] > t_kill and CONTROLLER in s['name']
                          and 'joint_states lost' in s['message'])
             delays.append(report - t_kill)
+            # Any command published after the report has arrived by the time the probe
+            # hears something sent later still (the other nodes' reports).
+            wait_for(lambda since=report: any(s.get('src', 0.0) > since + 0.2
+                                              for s in samples(follow)),
+                     10.0, f'the probe to hear past the report (kill {k})')
             commands = [s['src'] for s in samples(follow) if 'c' in s and s['src'] > t_kill]
             assert all(c < report for c in commands), \
                 f'commands published after the lost state was reported (kill {k}): ' \
@@ -422,4 +469,5 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(t
     print(f'lost-state reports after the plant kills [s]: {np.round(delays, 3).tolist()}')
     # Reported at the first tick after the state timeout, or at the latest with the
     # next 1 Hz report, each time.
+    margin('lost state reported', max(delays), STATE_TIMEOUT + 1.0)
     assert max(delays) < STATE_TIMEOUT + 1.0, delays

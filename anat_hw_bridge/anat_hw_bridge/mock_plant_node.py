@@ -49,9 +49,9 @@ from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
-from anat_ros_util.qos import RECORD_QOS, STATE_QOS
+from anat_ros_util.qos import LOCKSTEP_STATE_QOS, RECORD_QOS, STATE_QOS, state_qos
 from anat_ros_util.stamps import set_stamp, steady_ns
-from anat_ros_util.throttle import KindThrottle, RecentReport
+from anat_ros_util.throttle import SOON_NS, KindThrottle, RecentReport
 
 
 class MockPlantNode(Node):
@@ -76,6 +76,7 @@ class MockPlantNode(Node):
                        'refused_names': 0, 'refused_length': 0, 'refused_non_finite': 0,
                        'refused_invalid': 0, 'refused_late': 0, 'timeouts': 0}
         self.throttle = KindThrottle()
+        self.soon = KindThrottle(SOON_NS)  # a refusal in /diagnostics at once
         self.refusal = RecentReport()  # the newest refused input, for /diagnostics
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
@@ -98,13 +99,14 @@ class MockPlantNode(Node):
         self.state_msg = JointState(name=self.names)
         self.true_msg = JointState(name=self.names)
         self.clock_msg = ClockMsg()
-        self.state_pub = self.create_publisher(JointState, 'joint_states', STATE_QOS)
+        self.state_pub = self.create_publisher(JointState, 'joint_states',
+                                               state_qos(self.config.mode))
         self.true_pub = self.create_publisher(JointState, '~/true_joint_states', RECORD_QOS)
         # Lockstep: the true state from the first step on (latched, so a recorder that
         # matches late gets it too). Real time: only to a listener (it costs the loop).
         self.true_always = self.config.mode == 'lockstep'
         self.diagnostics = DiagnosticsPublisher(self)
-        self.clock_pub = (self.create_publisher(ClockMsg, '/clock', STATE_QOS)
+        self.clock_pub = (self.create_publisher(ClockMsg, '/clock', LOCKSTEP_STATE_QOS)
                           if self.config.mode == 'lockstep' else None)
         self.create_subscription(JointState, 'effort_command', self._on_command, STATE_QOS)
         if self.config.mode == 'realtime':
@@ -132,6 +134,8 @@ class MockPlantNode(Node):
         self.refusal.note(message, now)
         if self.throttle.allow(kind, now):
             self.get_logger().error(message)
+        if self.soon.allow('report', now):
+            self._diagnose()
 
     def _on_command(self, msg: JointState) -> None:
         try:

@@ -57,9 +57,9 @@ from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
-from anat_ros_util.qos import STATE_QOS
+from anat_ros_util.qos import LOCKSTEP_STATE_QOS, STATE_QOS, state_qos
 from anat_ros_util.stamps import QueueLag, set_stamp, stamp_refusal, steady_ns
-from anat_ros_util.throttle import KindThrottle, RecentReport
+from anat_ros_util.throttle import SOON_NS, KindThrottle, RecentReport
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
@@ -81,13 +81,15 @@ class SerialBridgeNode(LifecycleNode):
         self.locked_zeros = [0.0] * len(self.locked_values)
         self.state_msg = JointState(name=self.names)
         self.clock_msg = ClockMsg()
-        self.state_pub = self.create_publisher(JointState, 'joint_states', STATE_QOS)
-        self.clock_pub = (self.create_publisher(ClockMsg, '/clock', STATE_QOS)
+        self.state_pub = self.create_publisher(
+            JointState, 'joint_states', state_qos('lockstep' if self.lockstep else 'realtime'))
+        self.clock_pub = (self.create_publisher(ClockMsg, '/clock', LOCKSTEP_STATE_QOS)
                           if self.lockstep else None)
         self.create_subscription(JointState, 'effort_command', self._on_command, STATE_QOS)
         self.diagnostics = DiagnosticsPublisher(self, hardware_id='anat_mcu_link')
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.throttle = KindThrottle()
+        self.soon = KindThrottle(SOON_NS)  # a refusal in /diagnostics at once
         self.refusal = RecentReport()
         self.lock = threading.Lock()  # the port's writes and the link's state
         self.port: serial.SerialBase | None = None
@@ -447,11 +449,13 @@ class SerialBridgeNode(LifecycleNode):
         self._report(kind, message)
 
     def _report(self, kind: str, message: str) -> None:
-        """Log at most once per kind per 5 s; shown in /diagnostics for 2 s."""
+        """Log at most once per kind per 5 s; in /diagnostics at once and for 2 s."""
         now = steady_ns()
         self.refusal.note(message, now)
         if self.throttle.allow(kind, now):
             self.get_logger().error(message)
+        if self.soon.allow('report', now):
+            self._diagnose()
 
     # Watchdogs ---------------------------------------------------------------------
     def _watch(self) -> None:

@@ -34,6 +34,18 @@ def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE)
+#: The same streams' publishers in lockstep (the plant's joint_states and /clock, the
+#: controller's effort_command): RELIABLE with a deep history (1000, a second of a 1 kHz
+#: run). Time waits for the loop there, so a repair costs nothing but time, and a
+#: recorder that falls behind on a loaded host still gets every sample: the bag of a
+#: lockstep run holds every tick. The loop's own subscriptions stay STATE_QOS: a reliable
+#: writer serves best-effort readers as they are.
+LOCKSTEP_STATE_QOS = reliable_qos(1000)
+
+
+def state_qos(mode: str) -> QoSProfile:
+    """The publishers' profile of a state or command stream in ``mode``."""
+    return LOCKSTEP_STATE_QOS if mode == 'lockstep' else STATE_QOS
 #: Reference streams (workspace_reference, joint_reference): batches of future points,
 #: kept for late joiners (TRANSIENT_LOCAL, the last 1000 batches, about 10 s at the
 #: trajectory's 100 messages per second): a receiver that starts after the sender, or

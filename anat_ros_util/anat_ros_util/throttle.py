@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+#: [ns] the shortest time between two /diagnostics reports a node sends at once (on a
+#: refused input, on a change of its loop's state) besides its 1 Hz one.
+SOON_NS = 100_000_000
+
 
 class KindThrottle:
     """At most one report of each kind per ``period_ns`` [ns], whatever the call site.
