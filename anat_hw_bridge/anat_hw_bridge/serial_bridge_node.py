@@ -64,6 +64,10 @@ from anat_ros_util.throttle import SOON_NS, KindThrottle, RecentReport
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
 
+#: Write timeouts in a row that mean the port is lost (one is a stall of this process).
+WRITE_TIMEOUTS_LOST = 3
+
+
 class SerialBridgeNode(LifecycleNode):
     """effort_command -> COMMAND frames; STATE frames -> joint_states (and /clock)."""
 
@@ -122,7 +126,9 @@ class SerialBridgeNode(LifecycleNode):
                        'refused_names': 0, 'refused_non_finite': 0, 'refused_stamps': 0,
                        'refused_late': 0, 'dropped_states': 0, 'stale_states': 0,
                        'faults': 0, 'naks': 0, 'safe_outputs': 0,
-                       'reconnects': 0, 'link_losses': 0, 'republished': 0}
+                       'reconnects': 0, 'link_losses': 0, 'republished': 0,
+                       'write_timeouts': 0}
+        self.write_timeouts = 0  # in a row (see _send)
         self.window = {'rx': 0, 'tx': 0, 't': steady_ns()}
         self.last_fault: str | None = None
         self.last_fault_ns = 0  # when it came (steady)
@@ -297,13 +303,31 @@ class SerialBridgeNode(LifecycleNode):
         return seq
 
     def _send(self, data: bytes) -> bool:
-        """Write ``data`` (the lock held); False when the port failed (reported)."""
+        """Write ``data`` (the lock held); False when the port failed (reported).
+
+        pyserial raises 'Write timeout' when this process stalled past write_timeout in
+        the middle of a write, even with every byte written (it looks at its deadline
+        after writing). So a timeout is counted and the link kept: a frame cut short
+        is refused by the MCU's CRC, and the next one resyncs. Only a port that times
+        out WRITE_TIMEOUTS_LOST writes in a row is taken for lost.
+        """
         assert self.port is not None
         try:
             self.port.write(data)
+        except serial.SerialTimeoutException as exc:
+            self.counts['write_timeouts'] += 1
+            self.write_timeouts += 1
+            if self.write_timeouts >= WRITE_TIMEOUTS_LOST:
+                threading.Thread(target=self._lost, args=(f'write: {exc}, '
+                                                          f'{self.write_timeouts} in a row',
+                                                          )).start()
+                return False
+            self.last_write_ns = steady_ns()
+            return True
         except (serial.SerialException, OSError) as exc:
             threading.Thread(target=self._lost, args=(f'write: {exc}',)).start()
             return False
+        self.write_timeouts = 0
         self.last_write_ns = steady_ns()
         return True
 
