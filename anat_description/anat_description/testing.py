@@ -46,26 +46,30 @@ def random_q(anat: AnatModel, rng: np.random.Generator) -> np.ndarray:
 MACHINE_LOCK = 'anat-tests-machine.lock'
 
 
-def starved_test(request: pytest.FixtureRequest) -> bool:
-    """Whether the test runs on a deliberately starved host (its ``host`` or ``starved``)."""
+def alone_test(request: pytest.FixtureRequest) -> bool:
+    """Whether the test runs alone: a real-time safety test, quiet or starved.
+
+    Those take the ``host`` fixture or a ``starved`` parameter (docs/testing.md, rule 3):
+    quiet means the host as it is, starved two busy processes beside its graph, neither
+    another test's graph.
+    """
     callspec = getattr(request.node, 'callspec', None)
     params = callspec.params if callspec is not None else {}
-    return params.get('host') == 'starved' or params.get('starved') is True
+    return 'host' in params or 'starved' in params
 
 
 @pytest.fixture(autouse=True)
 def machine_share(request: pytest.FixtureRequest) -> Iterator[None]:
-    """A starved test has the machine to itself and its busy processes; others share it.
+    """A real-time safety test has the machine to itself; the others share it.
 
     Under pytest-xdist tests run side by side: every test holds a shared lock on
-    MACHINE_LOCK, a starved one an exclusive lock, so it starts when no other test runs
-    and none starts beside it. The starved host is then exactly the test's own (its
-    busy processes beside its graph, docs/testing.md), not theirs on top of another
-    test's.
+    MACHINE_LOCK, a real-time safety test (:func:`alone_test`) an exclusive lock, so it
+    starts when no other test runs and none starts beside it. Its host is then exactly
+    the one it asks for: as it is, or starved by its own busy processes.
     """
     path = Path(tempfile.gettempdir()) / MACHINE_LOCK
     with path.open('a') as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX if starved_test(request) else fcntl.LOCK_SH)
+        fcntl.flock(lock, fcntl.LOCK_EX if alone_test(request) else fcntl.LOCK_SH)
         try:
             yield
         finally:

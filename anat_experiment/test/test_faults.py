@@ -442,9 +442,12 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(
         delays: list[float] = []
         for k in range(kills):
             t_kill = kill(plant)
-            wait_for(lambda since=t_kill: status_since(follow, CONTROLLER, since,
-                                                      'joint_states lost', level=2),
-                     5.0, f'the controller to report the lost plant (kill {k})')
+            # A report the controller published after the kill (by its source time: the
+            # probe may still receive an older one late).
+            wait_for(lambda since=t_kill: any(
+                'name' in s and s['src'] > since and CONTROLLER in s['name']
+                and 'joint_states lost' in s['message'] for s in samples(follow)),
+                5.0, f'the controller to report the lost plant (kill {k})')
             # When the nodes published, not when the probe heard it: on a loaded machine
             # the probe's receive thread once heard a whole second of them at once.
             report = min(s['src'] for s in samples(follow) if 'name' in s
