@@ -119,7 +119,7 @@ DOMAINS = range(20, 90)
 
 
 def new_domain_id() -> int:
-    """A domain id of DOMAINS that no other test of this session uses at the same time.
+    """A domain id of DOMAINS that no other test of the pytest run uses at the same time.
 
     Under pytest-xdist each worker has its own share of DOMAINS, and walks through it.
     """
