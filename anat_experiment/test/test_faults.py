@@ -55,6 +55,11 @@ STALL_S = 2.0
 #: [s] a restarted controller hears joint_states and joint_reference within this, every
 #: time (the profile of anat_ros_util.discovery announces each participant every 0.25 s).
 HEARD_WITHIN = 1.0
+#: [s] the same with HOGS busy processes beside the graph: an endpoint-discovery message
+#: the starved receiver dropped (it arrived before it knew the sender) is sent again at
+#: the sender's next heartbeat, which Fast DDS 2.14 fixes at 1 s (EDPSimple.cpp,
+#: edp_heartbeat_period): one announcement, one such repair and a margin.
+HEARD_WITHIN_STARVED = 0.25 + 1.0 + 0.75
 #: [s] the controller's state_timeout (its default): a lost state is reported at the first
 #: tick after it, or at the latest with the next 1 Hz report.
 STATE_TIMEOUT = 0.05
@@ -118,12 +123,13 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
     """kill -9 the controller mid-lap: with 'hold' joint 1 stays within 1 mm, 20 times.
 
     Each time the controller is restarted; it hears joint_states and joint_reference
-    within HEARD_WITHIN of its start, takes over from the drive's hold without a
-    torque step above STEP_BOUND (it blends from the measured state onto the reference
-    that moved on meanwhile) and tracks again before the next kill. With 'zero' joint 1
-    falls, which is why it is not the default. At the end the plant is killed: the
-    controller reports the lost state as an ERROR in /diagnostics. ``starved``: with HOGS
-    busy processes beside the graph (rule 3), the same assertions.
+    within HEARD_WITHIN of its start (HEARD_WITHIN_STARVED starved), takes over from
+    the drive's hold without a torque step above STEP_BOUND (it blends from the
+    measured state onto the reference that moved on meanwhile) and tracks again before
+    the next kill. With 'zero' joint 1 falls, which is why it is not the default. At
+    the end the plant is killed: the controller reports the lost state as an ERROR in
+    /diagnostics. ``starved``: with HOGS busy processes beside the graph (rule 3), the
+    same assertions.
     """
     domain = new_domain_id()
     rate = RATE
@@ -132,6 +138,7 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
     modules = {node.name: node.module for node in NODES}
     controller_args = node_args(modules[CONTROLLER], *ros_args)
     heard: list[dict[str, float]] = []
+    heard_within = HEARD_WITHIN_STARVED if starved else HEARD_WITHIN
     with ExitStack() as stack:
         if starved:
             stack.enter_context(starving())
@@ -146,8 +153,8 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
                                                     tmp_path / f'controller_{k}')
             if k > 0:  # a restart into the running graph
                 heard.append(heard_after(follow, started_at))
-                margin('heard the loop after a restart', max(heard[-1].values()), HEARD_WITHIN)
-                assert max(heard[-1].values()) < HEARD_WITHIN, (k, heard[-1])
+                margin('heard the loop after a restart', max(heard[-1].values()), heard_within)
+                assert max(heard[-1].values()) < heard_within, (k, heard[-1])
             wait_samples(follow, time.monotonic(), int(0.5 * rate), 'the lap (mid-lap)')
             if k > 0:  # the restarted controller took over from the drive's hold
                 bound = STEP_BOUND * EFFORT_LIMIT + 1e-9

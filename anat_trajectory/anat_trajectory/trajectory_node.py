@@ -19,7 +19,9 @@ from nav_msgs.msg import Path
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
@@ -57,6 +59,17 @@ class RectangleTrajectoryNode(Node):
             raise ConfigError(f'rate = {self.stream.rate} is too high')
         self.anchor_ns: int | None = None
         self.next_ns = 0
+        # [ns] sim time (use_sim_time, lockstep): the newest /clock heard. Until the first
+        # one the ROS clock reads 0 whatever the loop's time is, so the timeline waits for
+        # it: anchored at 0 instead, the motion would start a few ticks off the loop's
+        # first, depending on which came first, and a run would not repeat.
+        self.clock_ns: int | None = None
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        if self.sim_time:
+            # The profile of rclpy's own /clock subscription (TimeSource).
+            self.create_subscription(ClockMsg, '/clock', self._on_clock,
+                                     QoSProfile(depth=1,
+                                                reliability=ReliabilityPolicy.BEST_EFFORT))
         self.monitor = LoopMonitor(1.0 / self.stream.publish_rate)
         self.points_sent = 0
 
@@ -82,6 +95,9 @@ class RectangleTrajectoryNode(Node):
             f'{self.rectangle.config.laps} lap(s) of {self.rectangle.config.lap_duration} s, '
             f'points every {self.period_ns / 1e6:g} ms')
 
+    def _on_clock(self, msg: ClockMsg) -> None:
+        self.clock_ns = Time.from_msg(msg.clock).nanoseconds
+
     def _publish(self) -> None:
         """Publish every grid point up to now + lookahead, in one message."""
         now_ns = self.get_clock().now().nanoseconds
@@ -91,10 +107,15 @@ class RectangleTrajectoryNode(Node):
             # once the receivers are matched, so nobody joins in the middle of a motion.
             if self.reference_pub.get_subscription_count() < self.wait_for:
                 return
+            if self.sim_time:
+                if self.clock_ns is None:
+                    return  # the loop's time is not known yet
+                now_ns = max(now_ns, self.clock_ns)
             self.anchor_ns = -(-now_ns // self.period_ns) * self.period_ns  # next grid time
             self.next_ns = self.anchor_ns
             self.plan_pub.publish(self._plan())
             self.path_pub.publish(self._path())
+            self.get_logger().info(f'timeline anchored at t = {self.anchor_ns * 1e-9:.6f} s')
         horizon = now_ns + int(self.stream.lookahead * 1e9)
         msg = MultiDOFJointTrajectory(joint_names=['tool'])
         msg.header = Header(stamp=Time(nanoseconds=self.next_ns).to_msg(),
