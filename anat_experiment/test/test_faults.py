@@ -70,17 +70,25 @@ STEP_BOUND = 0.02
 EFFORT_LIMIT = load_model().model.effortLimit
 
 
-def graph_files(tmp_path: Path, reaction: str, rate: float) -> list[str]:
-    """The ROS arguments of every node: a long run of short laps, the plant's reaction."""
-    laps = tmp_path / 'laps.yaml'
-    laps.write_text(yaml.safe_dump({
+#: Laps of 4 s: the motion outlasts each test several times over (50 for the tests that
+#: kill a node again and again and for the battery, 15 for one fault). The IK checks
+#: the whole plan before the first point, and a restarted IK the rest of it: 20 000
+#: points of 200 s take it seconds, so the plan is no longer than its test needs.
+LONG_LAPS = 50
+SHORT_LAPS = 15
+
+
+def graph_files(tmp_path: Path, reaction: str, rate: float, laps: int) -> list[str]:
+    """The ROS arguments of every node: ``laps`` short laps, the plant's reaction."""
+    laps_file = tmp_path / 'laps.yaml'
+    laps_file.write_text(yaml.safe_dump({
         '/**/anat_rectangle_trajectory': {'ros__parameters': {'lap_duration': 4.0,
                                                               'start_delay': 2.0}},
         '/**/anat_mock_plant': {'ros__parameters': {'on_command_loss': reaction}}}))
-    plan = plan_graph('realtime', rate=rate, laps=50, params_file=laps)
+    plan = plan_graph('realtime', rate=rate, laps=laps, params_file=laps_file)
     generated = tmp_path / 'graph.yaml'
     generated.write_text(yaml.safe_dump(plan.parameter_file()))
-    return ['--params-file', str(laps), '--params-file', str(generated)]
+    return ['--params-file', str(laps_file), '--params-file', str(generated)]
 
 
 def start_tracking(stack: ExitStack, args: list[str], domain: int, follow: Path, log: Path
@@ -133,7 +141,7 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
     """
     domain = new_domain_id()
     rate = RATE
-    ros_args = graph_files(tmp_path, reaction, rate)
+    ros_args = graph_files(tmp_path, reaction, rate, LONG_LAPS)
     follow = tmp_path / 'follow.jsonl'
     modules = {node.name: node.module for node in NODES}
     controller_args = node_args(modules[CONTROLLER], *ros_args)
@@ -248,13 +256,13 @@ def takeover_step(path: Path, since: float, acting_since: float | None = None) -
                       np.abs(command - np.array(applied[-1]['e'][:5])))
 
 
-def start_graph(stack: ExitStack, tmp_path: Path, domain: int, follow: Path, rate: float
-                ) -> dict[str, subprocess.Popen]:
+def start_graph(stack: ExitStack, tmp_path: Path, domain: int, follow: Path, rate: float,
+                laps: int = SHORT_LAPS) -> dict[str, subprocess.Popen]:
     """The follow probe, then every node (drive reaction 'hold'), until the controller tracks.
 
     Returns each node's process by name.
     """
-    ros_args = graph_files(tmp_path, 'hold', rate)
+    ros_args = graph_files(tmp_path, 'hold', rate, laps)
     stack.enter_context(started([str(HERE / 'ros_probe.py'), 'follow', str(follow)],
                                 domain, tmp_path / 'probe.log'))
     wait_probe_ready(follow)
@@ -366,7 +374,7 @@ def test_bad_input_battery_is_refused_counted_reported_and_safe(tmp_path, host):
     rate = RATE
     out = tmp_path / 'battery.json'
     with ExitStack() as stack:
-        start_graph(stack, tmp_path, domain, tmp_path / 'follow.jsonl', rate)
+        start_graph(stack, tmp_path, domain, tmp_path / 'follow.jsonl', rate, LONG_LAPS)
         result = probe(domain, 'battery', str(out), timeout=240.0)
         assert result.returncode == 0, result.stderr
     data = json.loads(out.read_text())
@@ -416,7 +424,7 @@ def test_killed_ik_is_a_reported_hold_and_a_killed_plant_is_reported_ten_times(
     """
     domain = new_domain_id()
     rate = RATE
-    ros_args = graph_files(tmp_path, 'hold', rate)
+    ros_args = graph_files(tmp_path, 'hold', rate, LONG_LAPS)
     follow = tmp_path / 'follow.jsonl'
     modules = {node.name: node.module for node in NODES}
     with ExitStack() as stack:
