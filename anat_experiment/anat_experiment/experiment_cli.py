@@ -4,7 +4,8 @@ Starts the mock plant, the controller, the IK and the rectangle publisher on
 localhost-only DDS with their own domain id, in the processes of ``--layout``
 (:data:`anat_bringup.graph.LAYOUTS`; by default the loop composed in one process and the
 reference pipeline in another), runs N laps,
-records the tracking from the topics, prints the error table next to the paper's
+records the tracking from the topics (lockstep with a bag: reads it from the bag, as
+``anat_report`` does, and only follows the run live), prints the error table next to the paper's
 0.075 rad, writes ``metrics.json`` and stops every process it started. A process that
 dies makes the command exit non-zero with its name and the tail of its log. A
 trajectory the IK refuses before motion (beyond a joint's limits) ends the command with
@@ -69,32 +70,37 @@ class Recorder(Node):
     """Collects the tracking error, the tool position, the references and the true state."""
 
     def __init__(self, namespace: str, anat: AnatModel, true_state: bool,
-                 executor: str = DEFAULT_EXECUTOR, robot: str = 'anat_mock_plant') -> None:
+                 executor: str = DEFAULT_EXECUTOR, robot: str = 'anat_mock_plant',
+                 follow_only: bool = False) -> None:
         """Subscribe to the robot's topics under ``namespace``; spun by ``executor``.
 
         ``true_state``: also record the plant's true state and the joint reference, for
         the ``*_true_*`` figures (lockstep; in real time the extra load would cost ticks).
         ``robot``: the node whose /diagnostics carry the loop's figures (the mock plant
-        or the bridge).
+        or the bridge). ``follow_only``: a bag records the run, and the metrics come
+        from it: this node only follows the run to its end (the tool position, the
+        timeline, /diagnostics), so that the loop serves one recorder of its streams,
+        not two.
         """
         super().__init__('anat_experiment_recorder', namespace=namespace or '/')
         self.anat = anat
         self.records = RunRecords(anat)
+        self.follow_only = follow_only
         self.newest_error = -1  # [ns] newest stamp seen, so finished() is O(1)
         self.newest_tool = -1
         self.newest_true = -1
-        self.error_sub = self.create_subscription(
+        self.error_sub = None if follow_only else self.create_subscription(
             JointState, 'anat_controller/tracking_error', self._on_error, DEEP_LATCHED_QOS)
         self.tool_sub = self.create_subscription(PointStamped, 'tool_position', self._on_tool,
                                                  DEEP_LATCHED_QOS)
         self.true_sub = (self.create_subscription(
             JointState, 'anat_mock_plant/true_joint_states', self._on_true_state,
-            DEEP_LATCHED_QOS) if true_state else None)
+            DEEP_LATCHED_QOS) if true_state and not follow_only else None)
         self.armed = False
         # (stamp [ns], arrival [s, monotonic]) of the first and last record of the motion.
         self.first_motion: tuple[int, float] | None = None
         self.last_motion: tuple[int, float] | None = None
-        if true_state:
+        if true_state and not follow_only:
             self.create_subscription(JointTrajectory, 'joint_reference',
                                      self._on_joint_reference, DEEP_LATCHED_QOS)
         self.create_subscription(PathMsg, 'workspace_path', self._on_path, LATCHED_QOS)
@@ -140,8 +146,12 @@ class Recorder(Node):
         The trajectory counts this listener and starts its timeline only then.
         """
         if not self.armed:
-            self.create_subscription(MultiDOFJointTrajectory, 'workspace_reference',
-                                     self._on_workspace_reference, DEEP_LATCHED_QOS)
+            if self.follow_only:  # counted by the trajectory, the bag keeps the points
+                self.create_subscription(MultiDOFJointTrajectory, 'workspace_reference',
+                                         lambda _: None, DEEP_LATCHED_QOS, raw=True)
+            else:
+                self.create_subscription(MultiDOFJointTrajectory, 'workspace_reference',
+                                         self._on_workspace_reference, DEEP_LATCHED_QOS)
             self.armed = True
 
     def _on_error(self, msg: JointState) -> None:
@@ -154,7 +164,13 @@ class Recorder(Node):
             self.last_motion = (t, wall)
 
     def _on_tool(self, msg: PointStamped) -> None:
-        self.newest_tool = max(self.newest_tool, self.records.add_tool(msg))
+        t = self.records.add_tool(msg)
+        self.newest_tool = max(self.newest_tool, t)
+        if self.follow_only and self.records.motion(t):  # the pace, from the tool's stamps
+            wall = time.monotonic()
+            if self.first_motion is None:
+                self.first_motion = (t, wall)
+            self.last_motion = (t, wall)
 
     def _on_true_state(self, msg: JointState) -> None:
         self.newest_true = max(self.newest_true, self.records.add_true(msg))
@@ -175,7 +191,8 @@ class Recorder(Node):
         order; each one is waited for.
         """
         end = self.records.t_end
-        return (end is not None and self.newest_error >= end and self.newest_tool >= end
+        return (end is not None and self.newest_tool >= end
+                and (self.error_sub is None or self.newest_error >= end)
                 and (self.true_sub is None or self.newest_true >= end))
 
     def real_time_factor(self) -> float | None:
@@ -353,8 +370,14 @@ def run(args: argparse.Namespace) -> int:
     rclpy.init(args=[])
     lockstep = plan.mode == 'lockstep'
     # The true state is the mock plant's; a microcontroller reports what it measures.
-    recorder = Recorder(plan.namespace, plan.anat, true_state=lockstep and plan.plant == 'mock',
-                        executor=args.executor, robot=plan.robot)
+    true_state = lockstep and plan.plant == 'mock'
+    # Lockstep with a bag: the bag holds every tick (its streams are reliable and time
+    # waits for the loop), so the metrics are read from it, as anat_report reads them,
+    # and this command only follows the run. In real time the bag yields the CPU and
+    # may drop samples; the metrics come from the live records.
+    from_bag = bagging and lockstep
+    recorder = Recorder(plan.namespace, plan.anat, true_state=true_state,
+                        executor=args.executor, robot=plan.robot, follow_only=from_bag)
     cpu: dict[str, float] = {}
     loop_cpus: tuple[int, ...] = ()
     try:
@@ -388,7 +411,7 @@ def run(args: argparse.Namespace) -> int:
             _start_player(processes, plan, replay)
         if failure is None:
             failure = _wait_for_loop(recorder, processes, plan, args.startup_timeout,
-                                     args.wait_for_listeners, bagging)
+                                     args.wait_for_listeners, bagging, true_state)
         if failure is None:
             cpu_before, wall_before = processes.cpu_seconds(), time.monotonic()
             failure = _record(recorder, processes, args.timeout, plan)
@@ -404,12 +427,28 @@ def run(args: argparse.Namespace) -> int:
         if failure is not None:
             print(f'anat_experiment: {failure}', file=sys.stderr)
             return 1
-        metrics, extra = recorder.metrics(plan)
+        pace = recorder.real_time_factor()
+        if not from_bag:
+            metrics, extra = recorder.metrics(plan)
     finally:
         # The graph first, then the bag: it writes what has arrived, then closes.
         bag_code = processes.stop(last=BAG_PROCESS)
         recorder.destroy_node()
         rclpy.try_shutdown()
+    run_data = None
+    if from_bag:
+        if bag_code != 0:  # no bag, no metrics
+            print(f'anat_experiment: the bag recorder failed (exit code {bag_code}); the end '
+                  f'of its log:\n{processes.tail(BAG_PROCESS)}', file=sys.stderr)
+            return 1
+        from anat_experiment.report import load_run
+        try:
+            run_data = load_run(out / 'bag')
+            metrics, extra = run_data.metrics()
+        except AnatError as exc:
+            print(f'anat_experiment: no metrics from the bag: {exc}', file=sys.stderr)
+            return 1
+        extra['real_time_factor'] = pace
     document = {**metrics.to_dict(), **extra, 'plant': plan.plant,
                 'namespace': plan.namespace,
                 'domain_id': domain, 'layout': args.layout, 'executor': args.executor,
@@ -417,7 +456,6 @@ def run(args: argparse.Namespace) -> int:
                 'loop_cpus': list(loop_cpus), 'cpu_fraction': cpu}
     if not lockstep:
         document['loop'] = recorder.loop_figures()
-    true_state = recorder.true_sub is not None
     if not true_state:  # none in real time, none from a microcontroller
         document = {k: v for k, v in document.items()
                     if '_true_' not in k and k not in ('true_samples', 'reference_points')}
@@ -435,7 +473,7 @@ def run(args: argparse.Namespace) -> int:
             return 1
         from anat_experiment.report import write_report
         try:
-            write_report(out / 'bag', out)
+            write_report(out / 'bag', out, run_data)
         except AnatError as exc:
             print(f'anat_experiment: no report from the bag: {exc}', file=sys.stderr)
             return 1
@@ -588,7 +626,8 @@ def _bag_listens(recorder: Recorder, topics: Sequence[str]) -> bool:
 
 
 def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
-                   timeout: float, listeners: int = 0, bagging: bool = False) -> str | None:
+                   timeout: float, listeners: int = 0, bagging: bool = False,
+                   true_state: bool = False) -> str | None:
     """Wait until plant, controller and IK are up and the recorder hears the controller.
 
     Only then does the trajectory start: the recorder must not miss the first ticks, and
@@ -602,13 +641,13 @@ def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
     # The bag hears the loop, the references and the records before the motion starts.
     bagged = ([*topics, ns + 'workspace_path', ns + 'tool_position',
                ns + 'anat_controller/tracking_error']
-              + ([ns + 'anat_mock_plant/true_joint_states'] if recorder.true_sub else [])
+              + ([ns + 'anat_mock_plant/true_joint_states'] if true_state else [])
               if bagging else [])
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if (all(recorder.count_publishers(t) > 0 for t in topics)
                 and recorder.count_subscribers(ns + 'joint_reference') > 0
-                and recorder.error_sub.get_publisher_count() > 0
+                and (recorder.error_sub is None or recorder.error_sub.get_publisher_count() > 0)
                 and recorder.tool_sub.get_publisher_count() > 0
                 and (recorder.true_sub is None or recorder.true_sub.get_publisher_count() > 0)
                 and all(_listeners(recorder, ns + t) >= listeners + int(bagging)

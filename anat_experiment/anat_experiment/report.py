@@ -337,9 +337,13 @@ def markdown(run: RunData, document: dict[str, Any], bag: Path) -> str:
     return '\n'.join(lines)
 
 
-def write_report(bag: Path, out: Path) -> dict[str, Any]:
-    """Read ``bag``, write the figures, report.md and report.json to ``out``; the metrics."""
-    run = load_run(bag)
+def write_report(bag: Path, out: Path, run: RunData | None = None) -> dict[str, Any]:
+    """Read ``bag``, write the figures, report.md and report.json to ``out``; the metrics.
+
+    ``run``: the bag as :func:`load_run` read it already.
+    """
+    if run is None:
+        run = load_run(bag)
     metrics, extra = run.metrics()
     document = metrics_document(metrics, extra, true_state=bool(run.records.true_q))
     out.mkdir(parents=True, exist_ok=True)

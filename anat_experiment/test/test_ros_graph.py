@@ -83,18 +83,20 @@ def close(a: dict, b: dict, keys: tuple[str, ...], rel: float, abs_: float = 1e-
 VOLATILE_KEYS = ('domain_id', 'cpu_fraction', 'real_time_factor', 'reference_points')
 
 
-@pytest.mark.parametrize('laps', [1, 2])
-def test_lockstep_equals_the_golden_metrics_and_offline(tmp_path, laps):
+@pytest.mark.parametrize('laps, bag', [pytest.param(1, True, id='1-bag'),
+                                       pytest.param(2, False, id='2-live')])
+def test_lockstep_equals_the_golden_metrics_and_offline(tmp_path, laps, bag):
     """Lockstep over the composed graph: its golden metrics to the last bit, and offline's.
 
     ``data/metrics_<laps>_golden.json`` is the run's metrics.json, the machine's figures
     aside (VOLATILE_KEYS): every tick, error and count is deterministic in lockstep. The
     offline loop runs the same timeline in this process with the same cores: equal to
-    1e-12.
+    1e-12. With the bag (``make run``'s default) the metrics are read back from it,
+    without it from the live topics: both give the golden figures.
     """
     domain = new_domain_id()
     result, metrics = experiment(tmp_path / 'run', domain, '--mode', 'lockstep', '--laps',
-                                 str(laps))
+                                 str(laps), bag=bag)
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'joint5' in result.stdout and '0.075' in result.stdout
     assert metrics['mode'] == 'lockstep' and metrics['laps'] == laps
