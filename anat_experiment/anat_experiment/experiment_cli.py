@@ -5,9 +5,10 @@ localhost-only DDS with their own domain id, in the processes of ``--layout``
 (:data:`anat_bringup.graph.LAYOUTS`; by default the loop composed in one process and the
 reference pipeline in another), runs N laps,
 records the tracking from the topics (lockstep with a bag: reads it from the bag, as
-``anat_report`` does, and only follows the run live), prints the error table next to the paper's
-0.075 rad, writes ``metrics.json`` and stops every process it started. A process that
-dies makes the command exit non-zero with its name and the tail of its log. A
+``anat_report`` does, and only follows the run live), prints the error table next to
+the paper's 0.075 rad, writes ``metrics.json`` and stops every process it started. A
+process that dies makes the command exit non-zero with its name and the tail of its
+log. A
 trajectory the IK refuses before motion (beyond a joint's limits) ends the command with
 exit code 3 and the IK's reason (joint, limit, time).
 """
@@ -157,16 +158,17 @@ class Recorder(Node):
     def _on_error(self, msg: JointState) -> None:
         t = self.records.add_error(msg)
         self.newest_error = max(self.newest_error, t)
-        if self.records.motion(t):
-            wall = time.monotonic()
-            if self.first_motion is None:
-                self.first_motion = (t, wall)
-            self.last_motion = (t, wall)
+        self._note_motion(t)
 
     def _on_tool(self, msg: PointStamped) -> None:
         t = self.records.add_tool(msg)
         self.newest_tool = max(self.newest_tool, t)
-        if self.follow_only and self.records.motion(t):  # the pace, from the tool's stamps
+        if self.follow_only:  # no tracking errors here: the pace from the tool's stamps
+            self._note_motion(t)
+
+    def _note_motion(self, t: int) -> None:
+        """Keep the stamp [ns] and arrival of the first and last record of the motion."""
+        if self.records.motion(t):
             wall = time.monotonic()
             if self.first_motion is None:
                 self.first_motion = (t, wall)
@@ -438,9 +440,7 @@ def run(args: argparse.Namespace) -> int:
     run_data = None
     if from_bag:
         if bag_code != 0:  # no bag, no metrics
-            print(f'anat_experiment: the bag recorder failed (exit code {bag_code}); the end '
-                  f'of its log:\n{processes.tail(BAG_PROCESS)}', file=sys.stderr)
-            return 1
+            return _bag_failed(processes, bag_code)
         from anat_experiment.report import load_run
         try:
             run_data = load_run(out / 'bag')
@@ -468,9 +468,7 @@ def run(args: argparse.Namespace) -> int:
     print(f'metrics written to {out / "metrics.json"}')
     if bagging:
         if bag_code != 0:
-            print(f'anat_experiment: the bag recorder failed (exit code {bag_code}); the end '
-                  f'of its log:\n{processes.tail(BAG_PROCESS)}', file=sys.stderr)
-            return 1
+            return _bag_failed(processes, bag_code)
         from anat_experiment.report import write_report
         try:
             write_report(out / 'bag', out, run_data)
@@ -479,6 +477,13 @@ def run(args: argparse.Namespace) -> int:
             return 1
         print(f'bag written to {out / "bag"}; figures and report.md in {out}')
     return 0
+
+
+def _bag_failed(processes: Processes, code: int | None) -> int:
+    """Say that the bag recorder failed, with the end of its log; the exit code (1)."""
+    print(f'anat_experiment: the bag recorder failed (exit code {code}); the end of its '
+          f'log:\n{processes.tail(BAG_PROCESS)}', file=sys.stderr)
+    return 1
 
 
 def _start_bag(processes: Processes, plan: GraphPlan, bag: Path, storage: str,

@@ -322,12 +322,11 @@ class SerialBridgeNode(LifecycleNode):
                                                           f'{self.write_timeouts} in a row',
                                                           )).start()
                 return False
-            self.last_write_ns = steady_ns()
-            return True
         except (serial.SerialException, OSError) as exc:
             threading.Thread(target=self._lost, args=(f'write: {exc}',)).start()
             return False
-        self.write_timeouts = 0
+        else:
+            self.write_timeouts = 0
         self.last_write_ns = steady_ns()
         return True
 

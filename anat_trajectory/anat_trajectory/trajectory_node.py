@@ -64,12 +64,12 @@ class RectangleTrajectoryNode(Node):
         # it: anchored at 0 instead, the motion would start a few ticks off the loop's
         # first, depending on which came first, and a run would not repeat.
         self.clock_ns: int | None = None
-        self.sim_time = bool(self.get_parameter('use_sim_time').value)
-        if self.sim_time:
-            # The profile of rclpy's own /clock subscription (TimeSource).
-            self.create_subscription(ClockMsg, '/clock', self._on_clock,
-                                     QoSProfile(depth=1,
-                                                reliability=ReliabilityPolicy.BEST_EFFORT))
+        # The profile of rclpy's own /clock subscription (TimeSource); dropped once the
+        # timeline is anchored (the ROS clock has the time from then on).
+        self.clock_sub = (self.create_subscription(
+            ClockMsg, '/clock', self._on_clock,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            if self.get_parameter('use_sim_time').value else None)
         self.monitor = LoopMonitor(1.0 / self.stream.publish_rate)
         self.points_sent = 0
 
@@ -107,10 +107,12 @@ class RectangleTrajectoryNode(Node):
             # once the receivers are matched, so nobody joins in the middle of a motion.
             if self.reference_pub.get_subscription_count() < self.wait_for:
                 return
-            if self.sim_time:
+            if self.clock_sub is not None:
                 if self.clock_ns is None:
                     return  # the loop's time is not known yet
                 now_ns = max(now_ns, self.clock_ns)
+                self.destroy_subscription(self.clock_sub)
+                self.clock_sub = None
             self.anchor_ns = -(-now_ns // self.period_ns) * self.period_ns  # next grid time
             self.next_ns = self.anchor_ns
             self.plan_pub.publish(self._plan())

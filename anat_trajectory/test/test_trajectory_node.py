@@ -74,6 +74,7 @@ def test_the_timeline_waits_for_the_loops_clock(sim_time_ros):
             spin_for(executor, 0.05)
         first = Time.from_msg(got[0].header.stamp).nanoseconds
         assert first == 13_000_000 == node.anchor_ns, first
+        assert node.clock_sub is None  # anchored: the ROS clock has the time from here on
     finally:
         executor.shutdown()
         node.destroy_node()
