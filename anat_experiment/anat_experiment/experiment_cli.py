@@ -67,6 +67,28 @@ BAG_PROCESS = 'anat_record'
 DOMAIN_IDS = range(0, 233)
 
 
+#: [ns] How far past the end of the motion the tool stream runs before the tracking error
+#: stream is taken as complete short of the end: the controller publishes no tracking
+#: error while it holds for want of a reference (no plan to compare with), and sends each
+#: error before the tool position of the same tick.
+END_LINGER_NS = 500_000_000
+
+
+def run_over(end: int | None, tool: int, error: int | None, true: int | None) -> bool:
+    """Whether the streams' newest stamps [ns] have reached the end [ns] of the run.
+
+    ``error``, ``true``: None when the stream is not recorded. The tool position comes
+    with every command, tracking or holding; the tracking error only with a plan, so a
+    controller that held through the end of the motion (a reference pipeline that fell
+    behind on a starved host) ends its error stream early: once the tool stream is
+    END_LINGER_NS past the end, the run is over.
+    """
+    if end is None or tool < end:
+        return False
+    errors_done = error is None or error >= end or tool >= end + END_LINGER_NS
+    return errors_done and (true is None or true >= end)
+
+
 class Recorder(Node):
     """Collects the tracking error, the tool position, the references and the true state."""
 
@@ -187,15 +209,14 @@ class Recorder(Node):
         self.records.add_path(msg)
 
     def finished(self) -> bool:
-        """True once every recorded stream has reached the end of the run.
+        """True once every recorded stream has reached the end of the run (:func:`run_over`).
 
         The streams come from different writers, so their last samples arrive in any
         order; each one is waited for.
         """
-        end = self.records.t_end
-        return (end is not None and self.newest_tool >= end
-                and (self.error_sub is None or self.newest_error >= end)
-                and (self.true_sub is None or self.newest_true >= end))
+        return run_over(self.records.t_end, self.newest_tool,
+                        None if self.error_sub is None else self.newest_error,
+                        None if self.true_sub is None else self.newest_true)
 
     def real_time_factor(self) -> float | None:
         """Simulated seconds per wall-clock second over the motion, as records arrived."""
