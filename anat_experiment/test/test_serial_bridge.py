@@ -170,7 +170,9 @@ def test_bridge_closes_the_loop_and_survives_losing_the_controller_and_the_port(
         after = joint1_over(follow, t_kill + 0.2, 0.8, rig.rate, "the drive's hold")
         margin("joint 1 in the drive's hold (link)", max(after) - min(after), 1e-3)
         assert max(after) - min(after) < 1e-3, (min(after), max(after))
-        assert status_since(follow, BRIDGE, t_kill, 'torque disabled')
+        # Reported at once; a starved host may deliver it late, its 1 Hz report at the latest.
+        wait_for(lambda: status_since(follow, BRIDGE, t_kill, 'torque disabled'), 3.0,
+                 'the bridge to report torque disabled')
 
         # The port dies: reported, and joint_states stops.
         rig.start_controller('controller_1')
