@@ -39,4 +39,3 @@ def test_a_controller_that_held_through_the_end_still_ends_the_run():
         assert not run_over(end, end, error, end)
         assert not run_over(end, end + END_LINGER_NS - 1, error, end)
         assert run_over(end, end + END_LINGER_NS, error, end)
-

@@ -509,7 +509,8 @@ class SerialBridgeNode(LifecycleNode):
             self._send_safe('effort_command only late (max_command_latency '
                             f'{self.config.max_command_latency:g} s)' if late else
                             f'no effort_command within {self.config.command_timeout:g} s')
-            self._diagnose()  # torque disabled: in /diagnostics at once
+            if not self.enabled and self.soon.allow('report', now_ns):
+                self._diagnose()  # torque disabled: in /diagnostics at once
         elif stale and now_ns - self.last_poll_ns > 0.1e9:
             self.last_poll_ns = now_ns
             self._write(p.Heartbeat())
