@@ -8,7 +8,8 @@ One tick of the controller, for the node and the offline loop alike:
   (:func:`anat_control.safe_state.limit_step`) from the torque acting now;
 - HOLD: the safe state (:class:`anat_control.safe_state.SafeState`), entered once from
   the torque acting (or, with none of ours, the effort the drive reports), its stop and
-  ramp-in step-bounded, its feedback not once it holds.
+  ramp-in step-bounded, its feedback not once it holds; its bandwidth suits the loop's
+  delay (:meth:`ControllerCore.set_loop_delay`, :mod:`anat_control.loop_delay`).
 
 The protective stages are switches of :class:`PipelineConfig`: the resume blend (the tick
 policy's, :class:`anat_control.tick_policy.ControllerTickPolicy`), the soft limits and
@@ -44,7 +45,7 @@ class PipelineConfig:
     resume_blend: bool = True  # re-enter tracking through the blend (the tick policy's)
     blend_time: float = 0.5  # [s] the blend's shortest duration
     step_limit: bool = True  # bound each command's step by max_torque_step
-    max_torque_step: float = 0.02  # fraction of each effort limit, per command
+    max_torque_step: float = 0.02  # fraction of each effort limit, per control period
     soft_limits: SoftLimitConfig = field(default_factory=SoftLimitConfig)
     hold: HoldConfig = field(default_factory=HoldConfig)  # the safe hold's PD
     safe_ramp: float = 0.05  # [s] shortest ramp from the last command to the full hold
@@ -94,6 +95,7 @@ class ControllerCore:
         self.period_ns = int(round(1e9 / cfg.rate))
         # HOLD: the step bound still binds after the ramp (released once it does not)
         self.hold_catching_up = False
+        self.loop_delay = 0.0  # [s] the loop's measured delay (0: none beyond the period)
         # Warm the law's first-call paths (buffers, Pinocchio's pool) before the loop.
         q = pin.neutral(model)
         self.output.compute(q, q * 0.0, q, q * 0.0, q * 0.0)
@@ -102,12 +104,19 @@ class ControllerCore:
         """Run ``controller`` with ``gains`` from the next tick on (live gains)."""
         self.output = TorqueOutput(make_law(controller, self.model, gains), self.model)
 
+    def set_loop_delay(self, delay: float) -> None:
+        """The loop's delay [s] as measured (the safe hold's bandwidth suits it)."""
+        self.loop_delay = float(delay)
+
     def step(self, tick: Tick, acting: np.ndarray | None,
-             applied: Callable[[], np.ndarray | None] | None = None) -> CoreCommand:
+             applied: Callable[[], np.ndarray | None] | None = None,
+             periods: int = 1) -> CoreCommand:
         """The command [N, N.m] of one TRACK or HOLD ``tick``.
 
         ``acting`` is the torque acting on the robot now (the last command, or after a
         gap the drive's reported effort; None: unknown, so no step bound applies);
+        ``periods`` the control periods since it began to act (the step bound is
+        ``periods`` x max_torque_step: :func:`anat_control.safe_state.step_periods`);
         ``applied()`` the drive's reported effort, read only when a hold starts with
         nothing of ours acting. Raises InvalidInput for a non-finite state or reference
         (no torque then) and for a NO_STATE tick.
@@ -130,7 +139,7 @@ class ControllerCore:
             # hold's feedback is not rate-limited once it holds (a slew-limited PD
             # limit-cycles), but only from a tick where the bound no longer binds, so
             # that handing over to it steps no more than the bound either.
-            limited = limit_step(torque, acting, self.max_step)
+            limited = limit_step(torque, acting, self.max_step * max(1, int(periods)))
             self.hold_catching_up = (tick.kind is TickKind.HOLD
                                      and not np.array_equal(limited, torque))
             torque = limited
@@ -145,6 +154,7 @@ class ControllerCore:
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             raise InvalidInput('joint_states has non-finite values')
         entered = tick.entered_hold or not self.safe.active
+        self.safe.hold.limit_delay(self.loop_delay)
         if entered:
             # Ramp from what acts: our last command, or after a gap or a restart what
             # the drive reports applying (its own hold), so the hold steps no more than

@@ -3,7 +3,10 @@
 Freshness: joint_states counts from its arrival on this node's clock, never from its
 stamp; a stamp further than ``stamp_tolerance`` from the clock is refused and counted.
 A lost state (none within ``state_timeout``) stops the commands and shows as an ERROR in
-/diagnostics.
+/diagnostics. A loop that runs too late for its gains (realtime: the delay measured on
+this node's clock, :mod:`anat_control.loop_delay`) holds the robot in the safe state,
+with a bandwidth that suits the delay, and says so as an ERROR until it runs in time
+again; then tracking resumes through the blend.
 
 realtime: with ``trigger`` 'state' (the default) each joint_states is answered on
 arrival, with the joint reference at the node's own current time, so the plant or the
@@ -34,9 +37,10 @@ from trajectory_msgs.msg import JointTrajectory
 
 from anat_control.controller_core import ControllerCore, resume_blend
 from anat_control.controller_params import CONTROLLER_SPEC, ControllerConfig
+from anat_control.loop_delay import LoopDelay, guard_for
 from anat_control.reference_check import KINDS as REFUSAL_KINDS
 from anat_control.reference_check import JointLimits, screen_points
-from anat_control.safe_state import DriveEcho
+from anat_control.safe_state import DriveEcho, step_periods
 from anat_control.tick_policy import ControllerTickPolicy, Tick, TickKind
 from anat_description.errors import InvalidInput
 from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
@@ -77,7 +81,15 @@ class ControllerNode(Node):
         # [N, N.m] the last command sent; None before the first and after a lost state
         self.last_tau: np.ndarray | None = None
         self.last_sent_ns = 0  # [ns] steady clock, when last_tau was sent
+        self.last_stamp_ns = 0  # [ns] the stamp of the state last_tau answered
+        self.period_ns = int(round(1e9 / self.config.rate))
         self.echo = DriveEcho(np.asarray(model.effortLimit))  # the drive applies ours?
+        # Realtime: how late the loop runs, on this node's steady clock, and whether that
+        # is too late for the gains; the newest state's wait in the queue and arrival.
+        self.loop_delay = LoopDelay(max_interval_ns=int(self.config.state_timeout * 1e9))
+        self.slow_guard = guard_for(self.config.gains.kp, self.config.gains.kd)
+        self.state_wait_ns = 0
+        self.state_arrival_ns = 0
         self.params.on_change(self._apply)
         self.fk_data = self.anat.model.createData()
         self.names = list(self.anat.joint_names)
@@ -85,6 +97,7 @@ class ControllerNode(Node):
                        'soft_limited': 0, 'stale_states': 0, 'refused': 0,
                        'refused_joint_states': 0, 'refused_stamps': 0, 'refused_names': 0,
                        'refused_non_finite': 0, 'refused_invalid': 0, 'emergency_stops': 0,
+                       'slow_loop': 0,
                        **{f'refused_{kind}': 0 for kind in REFUSAL_KINDS}}
         self.throttle = KindThrottle()
         self.refusal = RecentReport()  # the newest refused input, for /diagnostics
@@ -130,6 +143,9 @@ class ControllerNode(Node):
         """Post-set: the new gains and timeouts take effect from the next tick."""
         self.config = config
         self.core.set_law(config.controller, config.gains)
+        fresh = guard_for(config.gains.kp, config.gains.kd)
+        self.slow_guard.allowance_ns, self.slow_guard.resume_ns = (fresh.allowance_ns,
+                                                                   fresh.resume_ns)
         self.policy.set_timeouts(int(config.state_timeout * 1e9),
                                  int(config.reference_timeout * 1e9))
         self.queue_lag.limit_ns = int(config.max_state_lag * 1e9)
@@ -171,6 +187,7 @@ class ControllerNode(Node):
             self.counts['stale_states'] += 1
             return
         self.lost_reported = False
+        self.state_wait_ns, self.state_arrival_ns = self.queue_lag.wait_ns, steady_ns()
         # The effort the drive reports applying: kept as sent, read when it matters.
         self.applied_msg = msg
         if self.config.mode == 'realtime' and self.echo.foreign(self._applied()):
@@ -303,7 +320,8 @@ class ControllerNode(Node):
         try:
             # After a gap (no command of ours acts) the step is bounded from the effort
             # the drive reports applying: its own hold acted meanwhile.
-            result = self.core.step(tick, self._acting(), self._applied)
+            acting, periods = self._acting(tick)
+            result = self.core.step(tick, acting, self._applied, periods)
         except InvalidInput as exc:
             self._refuse('invalid', 1, f'no command: {exc}')
             return
@@ -313,13 +331,15 @@ class ControllerNode(Node):
             self._soft_limited(q, v, result.soft_bound)
         if result.entered_hold:
             self.counts['holds'] += 1
-            why = ('emergency stop' if tick.reason == 'emergency_stop'
-                   else 'no fresh joint_reference')
+            why = {'emergency_stop': 'emergency stop',
+                   'slow_loop': 'the loop runs too late for the gains'}.get(
+                       tick.reason, 'no fresh joint_reference')
             self.get_logger().warning(f'{why}: safe hold at the measured position '
                                       '(a controlled stop, then gravity + PD), ramped in')
         self.counts['ticks'] += 1
         self.last_tau = torque
         self.last_sent_ns = steady_ns()
+        self.last_stamp_ns = tick.stamp_ns
         self.echo.sent(torque)
         # The command first (the loop waits for it), stamped with the state it answers;
         # then the records. The three messages are reused, filled in place.
@@ -327,6 +347,8 @@ class ControllerNode(Node):
         set_stamp(self.command_msg.header.stamp, tick.stamp_ns)
         self.command_msg.effort = tau
         self.command_pub.publish(self.command_msg)
+        if self.config.mode == 'realtime':
+            self._judge_delay()
         planned = tick.planned
         if planned is not None:  # none while holding for want of a reference: no plan
             error = self.error_msg
@@ -344,6 +366,29 @@ class ControllerNode(Node):
             self.last_kind = tick.kind
             self._report_change()
 
+    def _judge_delay(self) -> None:
+        """Note the command just sent in the loop's delay; hold while it runs too late."""
+        sent = self.last_sent_ns
+        delay = self.loop_delay
+        delay.sent(sent, self.state_wait_ns + sent - self.state_arrival_ns)
+        guard = self.slow_guard
+        changed = guard.update(sent, delay)
+        self.core.set_loop_delay(guard.delay_ns * 1e-9)
+        if changed is None:
+            return
+        self.policy.slow_loop(changed)
+        if changed:
+            self.counts['slow_loop'] += 1
+            self.get_logger().error(
+                f'the loop runs {guard.delay_ns * 1e-6:.1f} ms late, more than the gains '
+                f'take ({self.slow_guard.allowance_ns * 1e-6:.1f} ms): safe hold until it '
+                'runs in time')
+        else:
+            self.get_logger().warning('the loop runs in time again '
+                                      f'({guard.delay_ns * 1e-6:.1f} ms late): tracking '
+                                      'resumes through the blend')
+        self._diagnose()
+
     def _report_change(self) -> None:
         """/diagnostics now: the loop's state changed, or an input was refused (SOON_NS)."""
         if self.soon.allow('report', steady_ns()):
@@ -360,21 +405,24 @@ class ControllerNode(Node):
         else:
             self.soft_report.note(self.soft_report.message, now)
 
-    def _acting(self) -> np.ndarray | None:
-        """The torque [N, N.m] acting on the robot now, as far as this node knows.
+    def _acting(self, tick: Tick) -> tuple[np.ndarray | None, int]:
+        """The torque [N, N.m] acting on the robot now, and the periods it has acted.
 
-        Our last command while we command. In real time, after a gap (none sent for
-        state_timeout: a lost state, a stall of this process) or before our first, the
-        effort the drive reports applying, since its own reaction may act by then.
-        (In lockstep the plant applies exactly our commands.) None when neither is
+        The periods are the step bound's (:func:`step_periods`). Our last command while
+        we command. In real time, after a gap (none sent for state_timeout: a lost state,
+        a stall of this process) or before our first, the effort the drive reports
+        applying (for one period), since its own reaction may act by then. (In lockstep
+        the plant applies exactly our commands, one period each.) None when neither is
         known.
         """
-        if self.config.mode != 'realtime' or (
-                self.last_tau is not None
-                and steady_ns() - self.last_sent_ns <= self.config.state_timeout * 1e9):
-            return self.last_tau
+        if self.config.mode != 'realtime':
+            return self.last_tau, 1
+        since_sent = steady_ns() - self.last_sent_ns
+        if self.last_tau is not None and since_sent <= self.config.state_timeout * 1e9:
+            return self.last_tau, step_periods(since_sent, tick.stamp_ns - self.last_stamp_ns,
+                                               self.period_ns)
         applied = self._applied()
-        return applied if applied is not None else self.last_tau
+        return (applied, 1) if applied is not None else (self.last_tau, 1)
 
     def _applied(self) -> np.ndarray | None:
         """The effort [N, N.m] the drive reported applying, if its state carried one."""
@@ -399,6 +447,11 @@ class ControllerNode(Node):
                 'ms; not commanding (the drive reacts on its own)')
         elif self.policy.estopped:
             level, message = ERROR, 'emergency stop latched: safe hold until reset'
+        elif self.policy.slow:
+            level, message = ERROR, (
+                f'loop too slow: {self.slow_guard.delay_ns * 1e-6:.1f} ms late, the gains '
+                f'take {self.slow_guard.allowance_ns * 1e-6:.1f} ms; safe hold (gravity + '
+                f'PD at {self.core.safe.hold.bandwidth:.0f} rad/s) until it runs in time')
         elif self.policy.holding:
             newest = self.policy.buffer.newest_ns
             level, message = WARN, (
@@ -426,6 +479,8 @@ class ControllerNode(Node):
             'mode': self.config.mode,
             'state_age_ms': state_age,
             'reference_lead_ms': lead,
+            'loop_delay_ms': f'{self.slow_guard.delay_ns * 1e-6:.2f}',
+            'loop_delay_allowed_ms': f'{self.slow_guard.allowance_ns * 1e-6:.2f}',
             **{f'{topic}_heard_after_s': ('none' if topic not in self.heard_after
                                           else f'{self.heard_after[topic]:.3f}')
                for topic in ('joint_states', 'joint_reference')},

@@ -150,9 +150,10 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
                   "once, the paper's raw law; not for hardware: a start off the reference "
                   'steps the torque)', read_only=True),
         *hold_params("the safe hold's"),
-        ParamSpec('max_torque_step', _P.max_torque_step, 'largest change of the command from '
-                  "one to the next, as a fraction of each joint's effort limit (5 N on "
-                  'joint 1)', 1e-4, 2.0, read_only=True),
+        ParamSpec('max_torque_step', _P.max_torque_step, 'largest change of the command per '
+                  "control period, as a fraction of each joint's effort limit (5 N on "
+                  'joint 1): from one command to the next, times the periods between them '
+                  '(at most 4)', 1e-4, 2.0, read_only=True),
         ParamSpec('torque_step_limit', _P.step_limit, 'bound each command within '
                   'max_torque_step of the torque acting (false: unbounded steps; not for '
                   'hardware)', read_only=True),

@@ -47,6 +47,27 @@ _NS = 1e-9
 _JERK_PEAK = 10.0 / np.sqrt(3.0)  # max |h''| of the quintic smoothstep h
 
 
+#: The most control periods one command's step bound covers (see :func:`step_periods`).
+MAX_STEP_PERIODS = 4
+
+
+def step_periods(since_sent_ns: int, since_stamp_ns: int, period_ns: int) -> int:
+    """The control periods the step bound covers between the acting command and the next.
+
+    The step bound is a bound on the torque's rate, max_torque_step per control period:
+    when a loaded host answers every second or fourth state, the torque may move that
+    many bounds per command, or a law (or the safe state's ramp) bound per command lags
+    its own feedback by that much and limit-cycles. The periods are the fewer of those
+    since the acting command was sent (``since_sent_ns``, this node's steady clock) and
+    between the states the two commands answer (``since_stamp_ns``, the drive's time),
+    rounded, at least 1 and at most MAX_STEP_PERIODS (a longer stall steps no more than
+    a loop four times slow; after state_timeout the step counts from the drive's
+    effort again).
+    """
+    periods = round(min(since_sent_ns, since_stamp_ns) / period_ns)
+    return int(min(MAX_STEP_PERIODS, max(1, periods)))
+
+
 def limit_step(tau: np.ndarray, last: np.ndarray | None, max_step: np.ndarray
                ) -> np.ndarray:
     """``tau`` [N, N.m] within ``max_step`` of the last command (none: unlimited).

@@ -13,7 +13,9 @@ decision is taken in one place, :meth:`ControllerTickPolicy.decide`:
 - a reference that covers the tick time (interpolated, or the newest point for up to
   ``reference_timeout`` beyond it): track it (:attr:`TickKind.TRACK`);
 - none, or an emergency stop latched (:meth:`ControllerTickPolicy.emergency_stop`,
-  until :meth:`reset`): the safe state (:attr:`TickKind.HOLD`, with its ``reason``), at
+  until :meth:`reset`), or a loop too slow for the gains
+  (:meth:`ControllerTickPolicy.slow_loop`, :mod:`anat_control.loop_delay`): the safe
+  state (:attr:`TickKind.HOLD`, with its ``reason``), at
   the position measured on entry (the node's :class:`anat_control.safe_state.SafeState`
   holds it against gravity);
 - re-entry into tracking (the first TRACK of the process, or after a HOLD or a lost
@@ -50,8 +52,8 @@ class Tick:
     [m/s, rad/s]) and the reference to apply (TRACK: blended on re-entry), with
     ``planned`` the reference as planned (for the tracking error; None while holding for
     want of a reference: there is no plan then); ``entered_hold`` marks
-    the first tick of a hold, ``reason`` why it holds ('no_reference' or
-    'emergency_stop'). For NO_STATE the arrays are None.
+    the first tick of a hold, ``reason`` why it holds ('no_reference',
+    'emergency_stop' or 'slow_loop'). For NO_STATE the arrays are None.
     """
 
     kind: TickKind
@@ -87,6 +89,7 @@ class ControllerTickPolicy:
         self.holding = False
         self.tracking = False  # whether the last tick tracked (else: re-entry blends)
         self.estopped = False
+        self.slow = False  # the loop runs too late for the gains: hold until in time
         self.blend = blend
         self.hold_q = np.zeros(n)  # [m, rad] where the current hold rests; set on entry
 
@@ -158,6 +161,10 @@ class ControllerTickPolicy:
         """Release an emergency stop; tracking resumes through a blend."""
         self.estopped = False
 
+    def slow_loop(self, slow: bool) -> None:
+        """The loop runs too late for the gains (hold), or in time again (blend back in)."""
+        self.slow = bool(slow)
+
     def on_timer(self, now_ns: int) -> Tick:
         """Realtime: the tick at ``now_ns``; NO_STATE when the state is missing or stale."""
         if self.lost(now_ns):
@@ -169,7 +176,8 @@ class ControllerTickPolicy:
         if self.state is None:
             return Tick(TickKind.NO_STATE, int(t_ns))
         stamp_ns, q, v = self.state
-        reference = None if self.estopped else self.buffer.at(t_ns)
+        halted = self.estopped or self.slow
+        reference = None if halted else self.buffer.at(t_ns)
         if reference is not None:
             self.holding = False
             command = reference
@@ -187,10 +195,12 @@ class ControllerTickPolicy:
                 self.hold_q = q.copy()
             zero = np.zeros(self.n)
             hold = ReferencePoint(int(t_ns), self.hold_q, zero, zero)
-            # The plan goes on under an emergency stop (the tracking error says how far
-            # the robot is from it); with no reference there is no plan to compare with.
-            planned = self.buffer.at(t_ns) if self.estopped else None
+            # The plan goes on under an emergency stop or a slow loop (the tracking error
+            # says how far the robot is from it); with no reference there is no plan.
+            planned = self.buffer.at(t_ns) if halted else None
+            reason = ('emergency_stop' if self.estopped
+                      else 'slow_loop' if self.slow else 'no_reference')
             tick = Tick(TickKind.HOLD, int(t_ns), stamp_ns, q, v, hold, entered, planned,
-                        'emergency_stop' if self.estopped else 'no_reference')
+                        reason)
         self.buffer.prune(t_ns)
         return tick

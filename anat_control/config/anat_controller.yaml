@@ -42,7 +42,7 @@
     hold_bandwidth: 50.0
     # the safe hold's PD damping ratio zeta (read-only)
     hold_damping_ratio: 1.0
-    # largest change of the command from one to the next, as a fraction of each joint's effort limit (5 N on joint 1) (read-only)
+    # largest change of the command per control period, as a fraction of each joint's effort limit (5 N on joint 1): from one command to the next, times the periods between them (at most 4) (read-only)
     max_torque_step: 0.02
     # bound each command within max_torque_step of the torque acting (false: unbounded steps; not for hardware) (read-only)
     torque_step_limit: true

@@ -59,6 +59,22 @@ def test_the_step_bound_holds_from_the_acting_torque(anat, rng):
     assert np.array_equal(ControllerCore(anat.model).step(tick, None).tau, free)
 
 
+def test_the_step_bound_is_per_control_period_between_commands(anat, rng):
+    """Three periods since the acting command: three bounds of room, and no more."""
+    limit = np.asarray(anat.model.effortLimit)
+    q, zero = random_q(anat, rng), np.zeros(anat.nq)
+    tick = track(q, zero, q + 0.2, zero, zero)
+    acting = np.zeros(anat.nq)
+    free = ControllerCore(anat.model, PipelineConfig(step_limit=False)).step(tick, acting).tau
+    one = ControllerCore(anat.model).step(tick, acting).tau
+    three = ControllerCore(anat.model).step(tick, acting, periods=3).tau
+    assert np.all(np.abs(three - acting) <= 3 * 0.02 * limit + 1e-12)
+    bound_binds = np.abs(free) > 3 * 0.02 * limit
+    assert bound_binds.any()
+    np.testing.assert_allclose(np.abs(three[bound_binds]), 3 * 0.02 * limit[bound_binds])
+    assert np.all(np.abs(three) >= np.abs(one) - 1e-12)
+
+
 def test_a_hold_enters_once_from_the_drives_effort_when_nothing_of_ours_acts(anat, rng):
     """HOLD with no command of ours: the ramp starts at the drive's reported effort."""
     core = ControllerCore(anat.model)
@@ -98,3 +114,21 @@ def test_the_blend_switch_gives_the_policy_a_blend_or_none(anat):
     blend = resume_blend(anat.model, PipelineConfig(blend_time=0.25))
     assert blend is not None and blend.blend_time == 0.25
     assert resume_blend(anat.model, RAW) is None
+
+
+def test_the_safe_hold_of_a_late_loop_is_softer(anat, rng):
+    """The loop's delay lowers the hold's bandwidth, so its feedback gains, at once."""
+    core = ControllerCore(anat.model)
+    q, zero = random_q(anat, rng), np.zeros(anat.nq)
+    hold = ReferencePoint(0, q, zero, zero)
+    tick = Tick(TickKind.HOLD, 0, 0, q, zero, hold, entered_hold=True)
+    core.step(tick, None)
+    kp = core.safe.hold.kp.copy()
+    assert core.safe.hold.bandwidth == 50.0
+    core.set_loop_delay(0.02)
+    later = Tick(TickKind.HOLD, 10 ** 6, 10 ** 6, q, zero, hold)
+    core.step(later, None)
+    w = core.safe.hold.bandwidth
+    assert w == pytest.approx(0.393 / 0.02, rel=1e-3)
+    np.testing.assert_allclose(core.safe.hold.kp, kp * (w / 50.0) ** 2)
+

@@ -6,8 +6,16 @@ import numpy as np
 import pytest
 
 from anat_control.reference_buffer import ReferencePoint
-from anat_control.safe_state import DriveEcho, ResumeBlend, SafeState, limit_step
+from anat_control.safe_state import (
+    MAX_STEP_PERIODS,
+    DriveEcho,
+    ResumeBlend,
+    SafeState,
+    limit_step,
+    step_periods,
+)
 from anat_description.errors import ConfigError
+from anat_description.hold import GravityHold, HoldConfig
 from anat_description.model import load_model
 from anat_hw_bridge.plant import Plant, PlantState
 
@@ -211,3 +219,62 @@ def test_drive_echo_tells_the_drives_own_torque_from_ours():
     assert not echo.foreign(None)
     echo.clear()
     assert not echo.foreign(np.array([132.4, 0.2]))
+
+
+def test_step_periods_are_the_fewer_rounded_and_capped():
+    """Periods since the command, by this node's clock and by the drive's stamps."""
+    period = 4_000_000
+    assert step_periods(4_100_000, 3_900_000, period) == 1
+    assert step_periods(12_300_000, 8_000_000, period) == 2  # the fewer of the two
+    assert step_periods(8_000_000, 12_300_000, period) == 2
+    assert step_periods(1_000_000, 4_000_000, period) == 1  # never fewer than one
+    assert step_periods(40_000_000, 40_000_000, period) == MAX_STEP_PERIODS == 4
+    assert step_periods(-5, 4_000_000, period) == 1  # a stamp or clock gone backwards
+
+
+
+def _hold_under_delay(hold: GravityHold, delay_periods: int, seconds: float = 2.0
+                      ) -> tuple[float, float]:
+    """Joint 1's spread [m] and the fastest joint [m/s, rad/s] of a hold run late.
+
+    The plant at 4 ms, pushed a little; each command answers the state
+    ``delay_periods`` periods old and is held over the period (a starved host's loop).
+    """
+    anat = load_model()
+    plant = Plant(anat.model)
+    q0 = anat.neutral() + np.array([0.0, 0.5, -0.6, 0.7, -0.5])
+    hold.engage(q0)
+    state = PlantState(q0, np.array([0.005, 0.05, -0.05, 0.05, 0.05]))  # a small push
+    period = 0.004
+    past = [state] * (delay_periods + 1)
+    q1, fastest = [], 0.0
+    for _ in range(int(seconds / period)):
+        seen = past[-1 - delay_periods]
+        state = plant.step(state, hold.torque(seen.q, seen.v), period)
+        past.append(state)
+        q1.append(state.q[0])
+        fastest = max(fastest, float(np.abs(state.v).max()))
+    return max(q1) - min(q1), fastest
+
+
+def test_a_hold_whose_bandwidth_suits_the_delay_holds_where_the_full_one_throws():
+    """20 ms late, the 50 rad/s hold throws the light modules; limited for it, it holds.
+
+    With the loop's delay d (20 ms of age plus half the 4 ms period), the limited hold's
+    bandwidth is 0.39 / d, and joint 1 stays within 1 mm.
+    """
+    anat = load_model()
+    full = GravityHold(anat.model, HoldConfig(), 0.004)
+    assert full.bandwidth == 50.0
+    spread, fastest = _hold_under_delay(full, 5)
+    assert fastest > 5.0  # thrown: the URDF limits are 0.5 m/s and 2 rad/s
+    limited = GravityHold(anat.model, HoldConfig(), 0.004)
+    limited.limit_delay(0.022)
+    assert limited.bandwidth == pytest.approx(0.393 / 0.022, rel=1e-3)
+    spread, fastest = _hold_under_delay(limited, 5)
+    assert spread < 1e-3 and fastest < 0.1, (spread, fastest)  # the push was 0.05
+    # Back in time: the period's bandwidth again, and gains to match.
+    kp = limited.kp.copy()
+    limited.limit_delay(0.0)
+    assert limited.bandwidth == 50.0
+    np.testing.assert_allclose(limited.kp, kp * (50.0 / (0.393 / 0.022)) ** 2, rtol=2e-3)

@@ -112,6 +112,30 @@ def test_emergency_stop_latches_the_hold_until_reset_then_tracking_blends_back()
     assert not blend.active
 
 
+def test_a_slow_loop_holds_against_the_plan_and_blends_back_in_time():
+    """A loop too late for the gains: HOLD ('slow_loop'), the plan going on; then TRACK."""
+    blend = ResumeBlend(np.full(2, 2.0), blend_time=0.1)
+    p = ControllerTickPolicy(2, 'realtime', 50 * MS, 10 * MS, blend=blend)
+    for k in range(0, 1000, 5):
+        p.add_reference(ref(k * MS, k * 1e-3))
+    state(p, 10 * MS, q=0.01)
+    assert p.on_timer(10 * MS).kind is TickKind.TRACK
+    p.slow_loop(True)
+    state(p, 11 * MS, q=0.011)
+    tick = p.on_timer(11 * MS)
+    assert tick.kind is TickKind.HOLD and tick.reason == 'slow_loop' and tick.entered_hold
+    np.testing.assert_allclose(tick.reference.q, 0.011)  # held where it was measured
+    np.testing.assert_allclose(tick.planned.q, 0.011)  # the error is against the plan
+    state(p, 200 * MS, q=0.012)
+    held = p.on_timer(200 * MS)
+    assert held.kind is TickKind.HOLD and not held.entered_hold
+    p.slow_loop(False)
+    state(p, 201 * MS, q=0.012)
+    tick = p.on_timer(201 * MS)
+    assert tick.kind is TickKind.TRACK and blend.active
+    np.testing.assert_allclose(tick.reference.q, 0.012)  # from where the robot is
+
+
 def test_hold_without_any_reference_rests_where_the_robot_is():
     """With no reference ever, the hold is at the measured position when it began."""
     p = policy()

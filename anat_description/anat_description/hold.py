@@ -13,6 +13,15 @@ modules. (With M_ii instead, the coupled distal modules would see up to 17 x the
 unstable at a 1 ms period.) A PD sampled every ``period`` [s] holds while w period stays
 small: at the default 50 rad/s it holds sampled every 8 ms and throws the light modules
 at 10 ms (a controller at 100 Hz), so the bandwidth used is at most MAX_W_PERIOD / period.
+
+A loop that runs late (a starved host: states answered tens of ms after they were
+measured, commands held as long) has a delay the period does not show: a PD on a double
+integrator, kp + kd s over s^2, crosses over at w_c^2 = (kd^2 + sqrt(kd^4 + 4 kp^2)) / 2
+with the phase margin atan(kd w_c / kp), and a delay d costs it w_c d.
+:func:`delay_margin` is the delay a loop takes while it keeps PHASE_KEEP of its margin
+(half of it, if it has less than twice that); :meth:`GravityHold.limit_delay` lowers the
+hold's bandwidth so that its margin covers the delay measured (about 0.39 / d for zeta 1:
+8 ms at the default 50 rad/s).
 Pure (no rclpy, no clock).
 """
 
@@ -27,6 +36,26 @@ from anat_description.validation import require_positive
 
 #: The largest w x sample period the hold uses (half the 8 ms one that still held).
 MAX_W_PERIOD = 0.25
+#: [rad] The phase margin a delayed loop keeps (30 degrees; half its own if that is less).
+PHASE_KEEP = np.pi / 6.0
+
+
+def delay_margin(kp: np.ndarray | float, kd: np.ndarray | float,
+                 keep: float = PHASE_KEEP) -> np.ndarray:
+    """The delay [s] a PD loop on a double integrator takes, per joint, keeping ``keep``.
+
+    ``kp`` [1/s^2] and ``kd`` [1/s] in acceleration units (a feedback-linearized joint,
+    eq. (20), or a hold's w^2 and 2 zeta w). The loop kp + kd s over s^2 crosses over at
+    w_c with the phase margin pm = atan(kd w_c / kp); the delay it takes while it keeps
+    ``keep`` [rad] of it (half of it, if it has less than twice that) is
+    (pm - min(keep, pm / 2)) / w_c. The paper's joint 1 (kp = kd = 80) crosses over at
+    80.5 rad/s with an 89 degree margin: 12.9 ms keeping 30 degrees; its joint 2
+    (35, 1.85) at 6.1 rad/s with 18 degrees: 26 ms.
+    """
+    kp, kd = np.asarray(kp, dtype=float), np.asarray(kd, dtype=float)
+    w_c = np.sqrt(0.5 * (kd * kd + np.sqrt(kd ** 4 + 4.0 * kp * kp)))
+    pm = np.arctan2(kd * w_c, kp)
+    return (pm - np.minimum(keep, 0.5 * pm)) / w_c
 
 
 @dataclass(frozen=True)
@@ -60,6 +89,10 @@ class GravityHold:
         self.config = config if config is not None else HoldConfig()
         self.bandwidth = (min(self.config.bandwidth, MAX_W_PERIOD / period) if period > 0
                           else self.config.bandwidth)  # [rad/s] the w used
+        self.period_bandwidth = self.bandwidth  # [rad/s] the w of the period, no delay
+        # [s] the delay the hold takes at 1 rad/s (at w: this / w)
+        self.delay_at_1 = float(delay_margin(1.0, 2.0 * self.config.damping_ratio))
+        self.inertia = np.zeros(int(model.nv))  # [kg, kg.m^2] felt at the hold position
         self.effort_limit = np.asarray(model.effortLimit, dtype=float)
         n = int(model.nv)
         self.q_hold = np.zeros(n)  # [m, rad]
@@ -73,9 +106,24 @@ class GravityHold:
         self.feed_forward = (pin.computeGeneralizedGravity(self.model, self.data, self.q_hold)
                              .copy() if feed_forward is None
                              else np.array(feed_forward, dtype=float))
-        inertia = 1.0 / np.diag(pin.computeMinverse(self.model, self.data, self.q_hold))
+        self.inertia = 1.0 / np.diag(pin.computeMinverse(self.model, self.data, self.q_hold))
+        self._gains()
+
+    def limit_delay(self, delay: float) -> None:
+        """Hold with a loop delay of ``delay`` [s]: the bandwidth whose margin covers it.
+
+        At most the period's bandwidth; ``delay`` <= 0 restores it. Takes effect at once
+        (the gains of an engaged hold change; the position held does not).
+        """
+        w = (min(self.period_bandwidth, self.delay_at_1 / delay) if delay > 0.0
+             else self.period_bandwidth)
+        if w != self.bandwidth:
+            self.bandwidth = w
+            self._gains()
+
+    def _gains(self) -> None:
         w, zeta = self.bandwidth, self.config.damping_ratio
-        self.kp, self.kd = inertia * w * w, 2.0 * zeta * inertia * w
+        self.kp, self.kd = self.inertia * w * w, 2.0 * zeta * self.inertia * w
 
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The hold torque [N, N.m] at the measured q [m, rad] and v [m/s, rad/s]."""

@@ -8,6 +8,7 @@ test lines them up with the moment it killed a node.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -233,6 +234,22 @@ def effort_steps(path: Path, since: float, until: float, rate: float) -> np.ndar
     return np.minimum(steps, np.abs(efforts[1:] - acting)).max(axis=0)
 
 
+def held_again(path: Path, since: float) -> float:
+    """When the controller next reported a safe hold after tracking again after ``since``.
+
+    The monotonic arrival of its first report of a hold after its first report of
+    tracking; infinity if there is none yet.
+    """
+    reports = [s for s in samples(path) if 'name' in s and CONTROLLER in s['name']
+               and s['rx'] > since]
+    tracked = next((s['rx'] for s in reports if 'hierarchical control' in s['message']),
+                   None)
+    if tracked is None:
+        return math.inf
+    return next((s['rx'] for s in reports if s['rx'] > tracked
+                 and 'safe hold' in s['message']), math.inf)
+
+
 def takeover_step(path: Path, since: float, acting_since: float | None = None) -> np.ndarray:
     """Per joint, how far the first command after ``since`` is from the torque acting.
 
@@ -324,7 +341,10 @@ def test_a_stalled_controller_takes_over_from_the_drives_hold_without_a_step(tmp
     Meanwhile the drive holds (joint 1 within 1 mm); resumed, the controller's
     commands start from the torque the drive reports applying, not from its own last
     command of half a second ago, and no command after it steps by more than the bound
-    (its safe state's stop and its resume blend included), until it tracks again.
+    (its safe state's stop and its resume blend included) until it tracks again, nor
+    while it tracks. (A safe hold it enters later, a starved IK's lookahead running
+    out, changes its torque as fast as its PD stops the robot: not step-bounded once
+    it holds, by design, and not this test's.)
     """
     domain = new_domain_id()
     rate = RATE
@@ -348,7 +368,8 @@ def test_a_stalled_controller_takes_over_from_the_drives_hold_without_a_step(tmp
         window = wait_samples(follow, t_cont, int(rate), 'tracking after the stall', key='c')
         held = joint1_after(follow, t_stop + SETTLED, t_cont)
         handover = takeover_step(follow, t_cont, acting_since=t_stop)
-        steps = effort_steps(follow, t_cont, window[-1]['rx'], rate)
+        steps = effort_steps(follow, t_cont, min(window[-1]['rx'], held_again(follow, t_cont)),
+                             rate)
     assert held
     bound = STEP_BOUND * EFFORT_LIMIT + 1e-9
     margin("joint 1 in the drive's hold (stall)", max(held) - min(held), 1e-3)

@@ -67,6 +67,7 @@ class QueueLag:
         self.bucket_ns = max(1, int(memory_ns) // buckets)
         self.buckets = int(buckets)
         self._mins: list[list[int]] = []  # [bucket, lowest lag in it], oldest first
+        self.wait_ns = 0  # [ns] how long the newest message waited: its lag above the floor
 
     def stale(self, stamp_ns: int, arrival_ns: int) -> bool:
         """Note the message and say whether it waited more than the limit."""
@@ -80,4 +81,5 @@ class QueueLag:
             mins[-1][1] = min(mins[-1][1], lag)
         else:
             mins.append([bucket, lag])
-        return lag - floor > self.limit_ns
+        self.wait_ns = lag - floor
+        return self.wait_ns > self.limit_ns
