@@ -154,8 +154,13 @@ class ControllerCore:
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             raise InvalidInput('joint_states has non-finite values')
         entered = tick.entered_hold or not self.safe.active
-        self.safe.hold.limit_delay(self.loop_delay)
-        if entered:
+        if not entered:
+            # The hold's gains suit the loop's delay; a change is bumpless.
+            self.safe.set_gains(tick.t_ns, q, v,
+                                lambda: self.safe.hold.limit_delay(self.loop_delay),
+                                self.max_step, self.period_ns)
+        else:
+            self.safe.hold.limit_delay(self.loop_delay)
             # Ramp from what acts: our last command, or after a gap or a restart what
             # the drive reports applying (its own hold), so the hold steps no more than
             # the bound; with neither, the full hold at once.

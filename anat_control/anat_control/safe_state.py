@@ -35,6 +35,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pinocchio as pin
 
@@ -99,6 +101,7 @@ class SafeState:
         self.entry_ramp_ns = self.ramp_ns  # this entry's ramp: longer for a larger offset
         self.stop_ns = self.ramp_ns  # this entry's stop T: longer for a faster robot
         self.entered_ns: int | None = None
+        self.offset_ns = 0  # [ns] when the offset's ramp began: entry, or a gain change
         n = int(model.nv)
         self.q0, self.v0 = np.zeros(n), np.zeros(n)  # [m, rad], [m/s, rad/s] on entry
         self.offset = np.zeros(n)  # [N, N.m] tau_last - the stop's torque on entry
@@ -142,10 +145,40 @@ class SafeState:
         entry = self._stop_torque(self.entered_ns, self.q0, self.v0)
         self.offset = (np.zeros_like(entry) if tau_last is None
                        else np.array(tau_last, dtype=float) - entry)
+        self._ramp_offset(self.entered_ns, step, period_ns)
+
+    def _ramp_offset(self, t_ns: int, step: np.ndarray | None, period_ns: int) -> None:
+        """The offset fades out from ``t_ns``, within half of ``step`` per period."""
+        self.offset_ns = int(t_ns)
         self.entry_ramp_ns = self.ramp_ns
-        if tau_last is not None and step is not None:
+        if step is not None and period_ns > 0:
             periods = float(np.max(2.0 * np.abs(self.offset) / step))
             self.entry_ramp_ns = max(self.ramp_ns, int(np.ceil(periods)) * int(period_ns))
+
+    def set_gains(self, t_ns: int, q: np.ndarray, v: np.ndarray,
+                  change: Callable[[], bool], max_step: np.ndarray | None = None,
+                  period_ns: int = 0) -> None:
+        """Let ``change()`` alter the hold's gains at ``t_ns``, bumplessly.
+
+        ``change()`` returns whether it did. The feedback's jump at the measured q
+        [m, rad], v [m/s, rad/s] joins the offset, which fades out again from ``t_ns``
+        within half of ``max_step`` [N, N.m] per ``period_ns`` [ns], so the torque is
+        continuous through a change of the gains.
+        """
+        if self.entered_ns is None:
+            change()
+            return
+        before = self._stop_torque(t_ns, q, v)
+        if not change():
+            return
+        self.offset = self._offset_at(t_ns) + before - self._stop_torque(t_ns, q, v)
+        step = None if max_step is None else np.asarray(max_step, dtype=float)
+        self._ramp_offset(t_ns, step, period_ns)
+
+    def _offset_at(self, t_ns: int) -> np.ndarray:
+        """What is left of the offset at ``t_ns`` [N, N.m]."""
+        s = min(1.0, max(0.0, (t_ns - self.offset_ns) / self.entry_ramp_ns))
+        return (1.0 - s) * self.offset
 
     def leave(self) -> None:
         """Tracking again."""
@@ -154,7 +187,8 @@ class SafeState:
     def ramping(self, t_ns: int) -> bool:
         """Whether at ``t_ns`` the stop or the ramp from the last command still runs."""
         return (self.entered_ns is not None
-                and t_ns - self.entered_ns < max(self.entry_ramp_ns, self.stop_ns))
+                and (t_ns - self.entered_ns < self.stop_ns
+                     or t_ns - self.offset_ns < self.entry_ramp_ns))
 
     def reference(self, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The stop's q_r [m, rad], v_r [m/s, rad/s], a_r [m/s^2, rad/s^2] at ``t_ns``."""
@@ -178,10 +212,9 @@ class SafeState:
         """The safe torque [N, N.m] at ``t_ns`` for the measured q, v (entered first)."""
         if self.entered_ns is None:
             raise ConfigError('SafeState.torque() before enter()')
-        s = min(1.0, max(0.0, (t_ns - self.entered_ns) / self.entry_ramp_ns))
         tau = self._stop_torque(t_ns, q, v)
-        if s < 1.0:
-            tau = tau + (1.0 - s) * self.offset
+        if t_ns - self.offset_ns < self.entry_ramp_ns:
+            tau = tau + self._offset_at(t_ns)
         return np.clip(tau, -self.hold.effort_limit, self.hold.effort_limit)
 
 

@@ -116,19 +116,37 @@ def test_the_blend_switch_gives_the_policy_a_blend_or_none(anat):
     assert resume_blend(anat.model, RAW) is None
 
 
-def test_the_safe_hold_of_a_late_loop_is_softer(anat, rng):
-    """The loop's delay lowers the hold's bandwidth, so its feedback gains, at once."""
-    core = ControllerCore(anat.model)
+def test_the_safe_hold_of_a_late_loop_is_softer_and_changes_without_a_step(anat, rng):
+    """The loop's delay lowers the hold's bandwidth, so its gains; the torque does not jump.
+
+    Mid-hold, with an error to the hold's reference, the new gains' feedback differs
+    from the old by far more than the step bound; the torque moves less than half of
+    it from one period to the next, and fades to the new gains' hold.
+    """
+    core = ControllerCore(anat.model, PipelineConfig(rate=250.0))
+    period = core.period_ns
     q, zero = random_q(anat, rng), np.zeros(anat.nq)
     hold = ReferencePoint(0, q, zero, zero)
-    tick = Tick(TickKind.HOLD, 0, 0, q, zero, hold, entered_hold=True)
-    core.step(tick, None)
+    core.step(Tick(TickKind.HOLD, 0, 0, q, zero, hold, entered_hold=True), None)
     kp = core.safe.hold.kp.copy()
     assert core.safe.hold.bandwidth == 50.0
+    t = 100 * period  # held, ramps over
+    pushed = q + np.array([0.004, 0.02, -0.03, 0.03, 0.06])
+    before = core.step(Tick(TickKind.HOLD, t, t, pushed, zero, hold), None).tau
     core.set_loop_delay(0.02)
-    later = Tick(TickKind.HOLD, 10 ** 6, 10 ** 6, q, zero, hold)
-    core.step(later, None)
+    after = core.step(Tick(TickKind.HOLD, t + period, t + period, pushed, zero, hold),
+                      before).tau
     w = core.safe.hold.bandwidth
-    assert w == pytest.approx(0.393 / 0.02, rel=1e-3)
+    assert 0.393 / 0.02 / 2 ** 0.25 < w <= 0.393 / 0.02
     np.testing.assert_allclose(core.safe.hold.kp, kp * (w / 50.0) ** 2)
-
+    jump = (kp - core.safe.hold.kp) * (q - pushed)  # what a switch of the gains steps
+    assert np.all(np.abs(jump) > core.max_step)
+    assert np.all(np.abs(after - before) <= 0.5 * core.max_step + 1e-9)
+    taus = [after]
+    for k in range(2, 400):
+        tick = Tick(TickKind.HOLD, t + k * period, t + k * period, pushed, zero, hold)
+        taus.append(core.step(tick, taus[-1]).tau)
+    assert np.all(np.abs(np.diff(taus, axis=0)) <= 0.5 * core.max_step + 1e-9)
+    settled = core.safe.torque(t + 400 * period, pushed, zero)
+    np.testing.assert_allclose(taus[-1], settled, atol=1e-9)
+    np.testing.assert_allclose(before - taus[-1], jump, rtol=1e-6)

@@ -270,11 +270,14 @@ def test_a_hold_whose_bandwidth_suits_the_delay_holds_where_the_full_one_throws(
     assert fastest > 5.0  # thrown: the URDF limits are 0.5 m/s and 2 rad/s
     limited = GravityHold(anat.model, HoldConfig(), 0.004)
     limited.limit_delay(0.022)
-    assert limited.bandwidth == pytest.approx(0.393 / 0.022, rel=1e-3)
+    w = limited.bandwidth
+    assert 0.393 / 0.022 / 2 ** 0.25 < w <= 0.393 / 0.022  # a quarter-octave step
+    assert not limited.limit_delay(0.022 / 2 ** 0.2)  # within the hysteresis: no change
+    assert limited.bandwidth == w
     spread, fastest = _hold_under_delay(limited, 5)
     assert spread < 1e-3 and fastest < 0.1, (spread, fastest)  # the push was 0.05
     # Back in time: the period's bandwidth again, and gains to match.
     kp = limited.kp.copy()
     limited.limit_delay(0.0)
     assert limited.bandwidth == 50.0
-    np.testing.assert_allclose(limited.kp, kp * (50.0 / (0.393 / 0.022)) ** 2, rtol=2e-3)
+    np.testing.assert_allclose(limited.kp, kp * (50.0 / w) ** 2)

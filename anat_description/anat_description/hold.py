@@ -90,6 +90,7 @@ class GravityHold:
         self.bandwidth = (min(self.config.bandwidth, MAX_W_PERIOD / period) if period > 0
                           else self.config.bandwidth)  # [rad/s] the w used
         self.period_bandwidth = self.bandwidth  # [rad/s] the w of the period, no delay
+        self.level = 0  # quarter octaves below it (limit_delay)
         # [s] the delay the hold takes at 1 rad/s (at w: this / w)
         self.delay_at_1 = float(delay_margin(1.0, 2.0 * self.config.damping_ratio))
         self.inertia = np.zeros(int(model.nv))  # [kg, kg.m^2] felt at the hold position
@@ -109,17 +110,30 @@ class GravityHold:
         self.inertia = 1.0 / np.diag(pin.computeMinverse(self.model, self.data, self.q_hold))
         self._gains()
 
-    def limit_delay(self, delay: float) -> None:
+    def limit_delay(self, delay: float) -> bool:
         """Hold with a loop delay of ``delay`` [s]: the bandwidth whose margin covers it.
 
-        At most the period's bandwidth; ``delay`` <= 0 restores it. Takes effect at once
-        (the gains of an engaged hold change; the position held does not).
+        The bandwidth goes in steps of a quarter octave below the period's, the largest
+        whose margin covers ``delay`` (``delay`` <= 0: the period's); lowered at once,
+        raised only as far as leaves a quarter octave to spare (hysteresis: a delay near
+        a step does not change the gains each tick). Returns whether the
+        gains changed (an engaged hold's do; the position held does not).
         """
-        w = (min(self.period_bandwidth, self.delay_at_1 / delay) if delay > 0.0
-             else self.period_bandwidth)
-        if w != self.bandwidth:
-            self.bandwidth = w
-            self._gains()
+        wanted = self.delay_at_1 / delay if delay > 0.0 else np.inf
+
+        def level_for(w: float) -> int:  # the least steps down to a bandwidth <= w
+            return (0 if w >= self.period_bandwidth
+                    else int(np.ceil(4.0 * np.log2(self.period_bandwidth / w) - 1e-9)))
+
+        level = level_for(wanted)
+        if level <= self.level:
+            level = min(self.level, level_for(wanted * 2.0 ** -0.25))
+        if level == self.level:
+            return False
+        self.level = level
+        self.bandwidth = self.period_bandwidth * 2.0 ** (-0.25 * level)
+        self._gains()
+        return True
 
     def _gains(self) -> None:
         w, zeta = self.bandwidth, self.config.damping_ratio

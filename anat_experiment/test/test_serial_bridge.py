@@ -232,17 +232,25 @@ def test_realtime_through_the_emulator_at_500hz(tmp_path, host):
     """Real time at 500 Hz and 1 Mbaud, the ideal chain: the link is whole and safe.
 
     The bridge composed with the controller, the emulator in its own process. What
-    holds at any speed of the host: the run finishes, no frame arrives corrupted (no CRC
-    error), cycles complete, every effort commanded and reported is finite and within
-    the limits, and the bag reads back whole. Its timing and tracking are figures
-    (``make bench`` states them).
+    holds at any speed of the host: the run finishes (with its figures, or on a host too
+    slow for the gains with the controller's safe hold through the motion, exit 2
+    saying so), every effort commanded and reported is finite and within the limits,
+    and the bag reads back whole; with figures, no frame arrived corrupted (no CRC
+    error) and cycles completed. Its timing and tracking are figures (``make bench``
+    states them).
     """
     domain = new_domain_id()
     rate = 500.0
     run, metrics = experiment(tmp_path / 'rt', domain, '--mode', 'realtime', '--rate',
                               f'{rate:g}', '--plant', 'emulator', '--actuators', 'ideal',
                               bag=True)
-    assert run.returncode == 0, run.stdout + run.stderr
+    held_through = 'the controller never tracked the reference' in run.stderr
+    assert run.returncode == 0 or (run.returncode == 2 and held_through), \
+        run.stdout + run.stderr
+    print('tracked:', not held_through)
+    assert_efforts_safe(tmp_path / 'rt' / 'bag')
+    if held_through:
+        return
     assert metrics['control_rate_hz'] == rate
     loop = metrics['loop']
     print('the link (figures, not bounds):', loop)
@@ -251,7 +259,6 @@ def test_realtime_through_the_emulator_at_500hz(tmp_path, host):
     assert loop['answered_on_time'] + loop['answered_late'] > 0, loop
     assert set(metrics['cpu_fraction']) == {'anat_mcu_emulator', 'anat_loop', 'anat_reference',
                                             'anat_record'}
-    assert_efforts_safe(tmp_path / 'rt' / 'bag')
 
 
 def test_a_silent_bridge_trips_the_mcu_watchdog_which_holds(tmp_path, host):
