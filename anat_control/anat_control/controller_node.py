@@ -37,7 +37,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from anat_control.controller_core import ControllerCore, resume_blend
 from anat_control.controller_params import CONTROLLER_SPEC, ControllerConfig
-from anat_control.loop_delay import LoopDelay, guard_for
+from anat_control.loop_delay import LoopDelay, guard_for, hold_delay
 from anat_control.reference_check import KINDS as REFUSAL_KINDS
 from anat_control.reference_check import JointLimits, screen_points
 from anat_control.safe_state import DriveEcho, step_periods
@@ -373,7 +373,7 @@ class ControllerNode(Node):
         delay.sent(sent, self.state_wait_ns + sent - self.state_arrival_ns)
         guard = self.slow_guard
         changed = guard.update(sent, delay)
-        self.core.set_loop_delay(guard.delay_ns * 1e-9)
+        self.core.set_loop_delay(hold_delay(guard.high_ns, self.period_ns))
         if changed is None:
             return
         self.policy.slow_loop(changed)
@@ -481,6 +481,7 @@ class ControllerNode(Node):
             'reference_lead_ms': lead,
             'loop_delay_ms': f'{self.slow_guard.delay_ns * 1e-6:.2f}',
             'loop_delay_allowed_ms': f'{self.slow_guard.allowance_ns * 1e-6:.2f}',
+            'hold_bandwidth_rad_s': f'{self.core.safe.hold.bandwidth:.1f}',
             **{f'{topic}_heard_after_s': ('none' if topic not in self.heard_after
                                           else f'{self.heard_after[topic]:.3f}')
                for topic in ('joint_states', 'joint_reference')},

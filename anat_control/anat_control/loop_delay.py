@@ -33,8 +33,22 @@ from anat_description.validation import require_positive
 
 #: [rad] The phase margin below which the tracking gains are left for the safe hold.
 LEAVE_KEEP = np.radians(20.0)
+#: The quantile of the loop's delays the safe hold is made for (:func:`hold_delay`).
+HOLD_QUANTILE = 0.9
 #: [rad] The margin they must keep again (for ``recover`` s) before tracking resumes.
 RESUME_KEEP = np.radians(40.0)
+
+
+def hold_delay(high_ns: float, period_ns: int) -> float:
+    """The delay [s] the safe hold's bandwidth is chosen for (GravityHold.limit_delay).
+
+    The hold is what is left when all else failed, so it is made for the loop's worse
+    commands, not its typical one: the window's HOLD_QUANTILE ``high_ns`` [ns], plus one
+    control period ``period_ns`` [ns] that this node cannot see, the drive's own
+    sampling (a command waits in the drive for its next tick; a state is measured at a
+    tick and sent after it).
+    """
+    return (float(high_ns) + float(period_ns)) * 1e-9
 
 
 def tracking_allowance(kp: tuple[float, ...] | np.ndarray, kd: tuple[float, ...] | np.ndarray,
@@ -70,6 +84,12 @@ class LoopDelay:
         while rows and rows[0][0] <= sent_ns - self.window_ns:
             rows.popleft()
 
+    def quantiles_ns(self, *q: float) -> list[float]:
+        """The window's delays [ns] at the quantiles ``q`` in [0, 1] (0 before two commands)."""
+        if not self._rows:
+            return [0.0] * len(q)
+        return [float(x) for x in np.quantile([d for _, d in self._rows], q)]
+
     def median_ns(self) -> float:
         """The median delay [ns] of the window's commands (0 before two commands).
 
@@ -102,6 +122,7 @@ class SlowLoopGuard:
         self.every_ns = int(every * 1e9)
         self.slow = False
         self.delay_ns = 0.0  # [ns] the median delay at the last judgement
+        self.high_ns = 0.0  # [ns] its HOLD_QUANTILE at the last judgement
         self._judged_ns: int | None = None
         self._below_since: int | None = None
 
@@ -110,7 +131,8 @@ class SlowLoopGuard:
         if self._judged_ns is not None and now_ns - self._judged_ns < self.every_ns:
             return None
         self._judged_ns = int(now_ns)
-        self.delay_ns = median = delay.median_ns()
+        median, self.high_ns = delay.quantiles_ns(0.5, HOLD_QUANTILE)
+        self.delay_ns = median
         if not self.slow:
             if delay.full and median > self.allowance_ns:
                 self.slow, self._below_since = True, None

@@ -3,18 +3,27 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
+from anat_control.controller_core import ControllerCore, PipelineConfig
 from anat_control.hierarchical import PAPER_KD, PAPER_KP
 from anat_control.loop_delay import (
+    HOLD_QUANTILE,
     LEAVE_KEEP,
     RESUME_KEEP,
     LoopDelay,
     SlowLoopGuard,
     guard_for,
+    hold_delay,
     tracking_allowance,
 )
+from anat_control.reference_buffer import ReferencePoint
+from anat_control.safe_state import step_periods
+from anat_control.tick_policy import Tick, TickKind
 from anat_description.hold import PHASE_KEEP, delay_margin
+from anat_description.model import load_model
+from anat_hw_bridge.plant import Plant, PlantState
 
 MS = 1_000_000  # [ns]
 
@@ -100,3 +109,80 @@ def test_the_guard_of_the_gains_follows_them():
     paper = guard_for(PAPER_KP, PAPER_KD)
     soft = guard_for(PAPER_KP, (20.0, *PAPER_KD[1:]))
     assert soft.allowance_ns > paper.allowance_ns > paper.resume_ns
+
+
+def test_the_quantiles_and_the_hold_delay():
+    """The window's quantiles; the hold's delay is the high one plus a period."""
+    delay = LoopDelay()
+    assert delay.quantiles_ns(0.5, 0.9) == [0.0, 0.0]
+    for k in range(1, 12):  # ages 1..10 ms, every 4 ms: the delays are age + 2 ms
+        delay.sent(k * 4 * MS, (k - 1) * MS)
+    assert delay.quantiles_ns(0.5, 0.9) == pytest.approx([7.5 * MS, 11.1 * MS])
+    assert hold_delay(11.1 * MS, 4 * MS) == pytest.approx(0.0151)
+
+
+def _starved_estop(seed: int, delay: str, v0: float) -> tuple[float, float, float]:
+    """A safe hold entered at v0 [m/s] on joint 1, from a loop at 250 Hz on a starved host.
+
+    Commands come 1-5 periods apart and answer states 1-3 periods old (a drive that
+    applies the newest command at its ticks); the hold's bandwidth is chosen from the
+    loop's delay as the node measures it, by ``delay``: 'median' or 'hold' (hold_delay).
+    Returns the largest command step per period [of the bound], joint 1's spread after
+    0.3 s [m] and the fastest joint [m/s, rad/s].
+    """
+    anat = load_model()
+    model, period = anat.model, 4 * MS
+    rng = np.random.default_rng(seed)
+    plan = [(int(rng.integers(1, 6)), int(rng.integers(1, 4))) for _ in range(200)]
+    measured, t = LoopDelay(), 0
+    for gap, age in plan:
+        t += gap * period
+        measured.sent(t, age * period)
+    median, high = measured.quantiles_ns(0.5, HOLD_QUANTILE)
+    core = ControllerCore(model, PipelineConfig(rate=250.0))
+    core.set_loop_delay(median * 1e-9 if delay == 'median' else hold_delay(high, period))
+    plant = Plant(model)
+    q0 = np.array([0.3, 0.5, -0.6, 0.7, -0.5])
+    v = np.zeros(5)
+    v[0] = v0
+    applied = pin.rnea(model, model.createData(), q0, v, np.zeros(5)).copy()
+    states = [PlantState(q0, v)]
+    sent: list[tuple[int, np.ndarray]] = []  # (the state's step, the command)
+    next_k = last_k = last_seen = 0
+    for k in range(150):
+        if k >= next_k:
+            gap, age = plan[len(sent)]
+            seen_k = max(0, k - age)
+            seen = states[seen_k]
+            tick = Tick(TickKind.HOLD, k * period, seen_k * period, seen.q, seen.v,
+                        ReferencePoint(k * period, seen.q, np.zeros(5), np.zeros(5)),
+                        entered_hold=not sent)
+            periods = step_periods((k - last_k) * period, (seen_k - last_seen) * period,
+                                   period)
+            applied = core.step(tick, applied, None, periods).tau
+            sent.append((seen_k, applied.copy()))
+            next_k, last_k, last_seen = k + gap, k, seen_k
+        states.append(plant.step(states[-1], applied, period * 1e-9))
+    taus = np.array([c for _, c in sent])
+    per = np.maximum(1, np.diff([s for s, _ in sent]))
+    steps = np.abs(np.diff(taus, axis=0)) / per[:, None] / core.max_step
+    q1 = [s.q[0] for s in states[75:]]
+    return float(steps.max()), max(q1) - min(q1), max(float(np.abs(s.v).max()) for s in states)
+
+
+def test_a_starved_loops_hold_is_made_for_its_worse_commands():
+    """Made for hold_delay, the hold keeps the step bound in every scenario; for the median, not.
+
+    Six starved loops, each entering the hold at three speeds of joint 1: made for
+    hold_delay, every command stays within the step bound per period, joint 1 within
+    1 mm once stopped and every joint below its speed on entry plus 0.05; made for the
+    median delay, some command steps by more than the bound.
+    """
+    median_worst = 0.0
+    for seed in range(6):
+        for v0 in (-0.15, -0.3, 0.2):
+            worst, spread, fastest = _starved_estop(seed, 'hold', v0)
+            assert worst <= 1.0 + 1e-9, (seed, v0, worst)
+            assert spread < 1e-3 and fastest < abs(v0) + 0.05, (seed, v0, spread, fastest)
+            median_worst = max(median_worst, _starved_estop(seed, 'median', v0)[0])
+    assert median_worst > 1.2, median_worst
