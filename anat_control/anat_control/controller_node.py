@@ -3,10 +3,12 @@
 Freshness: joint_states counts from its arrival on this node's clock, never from its
 stamp; a stamp further than ``stamp_tolerance`` from the clock is refused and counted.
 A lost state (none within ``state_timeout``) stops the commands and shows as an ERROR in
-/diagnostics. A loop that runs too late for its gains (realtime: the delay measured on
-this node's clock, :mod:`anat_control.loop_delay`) holds the robot in the safe state,
-with a bandwidth that suits the delay, and says so as an ERROR until it runs in time
-again; then tracking resumes through the blend.
+/diagnostics. A command whose state arrived more than ``state_timeout`` before the
+command is ready (this process stalled in between) is not sent, and counted
+(``late_commands_dropped``). A loop that runs too late for its gains (realtime: the
+delay measured on this node's clock, :mod:`anat_control.loop_delay`) holds the robot in
+the safe state, with a bandwidth that suits the delay, and says so as an ERROR until it
+runs in time again; then tracking resumes through the blend.
 
 realtime: with ``trigger`` 'state' (the default) each joint_states is answered on
 arrival, with the joint reference at the node's own current time, so the plant or the
@@ -97,7 +99,7 @@ class ControllerNode(Node):
                        'soft_limited': 0, 'stale_states': 0, 'refused': 0,
                        'refused_joint_states': 0, 'refused_stamps': 0, 'refused_names': 0,
                        'refused_non_finite': 0, 'refused_invalid': 0, 'emergency_stops': 0,
-                       'slow_loop': 0,
+                       'slow_loop': 0, 'late_commands_dropped': 0,
                        **{f'refused_{kind}': 0 for kind in REFUSAL_KINDS}}
         self.throttle = KindThrottle()
         self.refusal = RecentReport()  # the newest refused input, for /diagnostics
@@ -174,6 +176,7 @@ class ControllerNode(Node):
             return
         # Freshness by arrival on this node's clock; a stamp far from it is not trusted.
         now_ns = self.get_clock().now().nanoseconds
+        arrival_ns = steady_ns()  # [ns] its age from here on is judged before the command
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         refusal = stamp_refusal(stamp_ns, now_ns, self.stamp_tolerance_ns)
         if refusal is not None:
@@ -187,7 +190,7 @@ class ControllerNode(Node):
             self.counts['stale_states'] += 1
             return
         self.lost_reported = False
-        self.state_wait_ns, self.state_arrival_ns = self.queue_lag.wait_ns, steady_ns()
+        self.state_wait_ns, self.state_arrival_ns = self.queue_lag.wait_ns, arrival_ns
         # The effort the drive reports applying: kept as sent, read when it matters.
         self.applied_msg = msg
         if self.config.mode == 'realtime' and self.echo.foreign(self._applied()):
@@ -336,6 +339,17 @@ class ControllerNode(Node):
                        tick.reason, 'no fresh joint_reference')
             self.get_logger().warning(f'{why}: safe hold at the measured position '
                                       '(a controlled stop, then gravity + PD), ramped in')
+        if (self.config.mode == 'realtime'
+                and steady_ns() - self.state_arrival_ns > self.config.state_timeout * 1e9):
+            # This process stalled between the state and its command (SIGSTOP, a starved
+            # host): the state is older than state_timeout now, by this node's clock,
+            # and the drive's own reaction acts. Not sent; the next fresh state is
+            # answered from the drive's reported effort.
+            self.counts['late_commands_dropped'] += 1
+            self.get_logger().warning(
+                'a command not sent: its joint_states arrived more than state_timeout '
+                'ago (this process stalled)', throttle_duration_sec=1.0)
+            return
         self.counts['ticks'] += 1
         self.last_tau = torque
         self.last_sent_ns = steady_ns()
