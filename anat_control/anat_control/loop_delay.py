@@ -3,7 +3,7 @@
 A command acts from when the drive applies it until the next one, and answers a state
 measured before it was computed, so a loop on a starved host (states answered tens of
 ms after they were measured, commands tens of ms apart) has a delay far above its
-period. The paper's joint-1 gains (kp = kd = 80) take 12.8 ms of it
+period. The paper's joint-1 gains (kp = kd = 80) take 12.9 ms of it
 (:func:`anat_description.hold.delay_margin`); beyond it their own feedback throws the
 robot, whatever bounds the command. So the controller measures the delay on its own
 clock and leaves tracking for its safe hold, whose bandwidth it lowers to suit the
@@ -33,10 +33,10 @@ from anat_description.validation import require_positive
 
 #: [rad] The phase margin below which the tracking gains are left for the safe hold.
 LEAVE_KEEP = np.radians(20.0)
-#: The quantile of the loop's delays the safe hold is made for (:func:`hold_delay`).
-HOLD_QUANTILE = 0.9
 #: [rad] The margin they must keep again (for ``recover`` s) before tracking resumes.
 RESUME_KEEP = np.radians(40.0)
+#: The quantile of the loop's delays the safe hold is made for (:func:`hold_delay`).
+HOLD_QUANTILE = 0.9
 
 
 def hold_delay(high_ns: float, period_ns: int) -> float:
@@ -55,14 +55,14 @@ def tracking_allowance(kp: tuple[float, ...] | np.ndarray, kd: tuple[float, ...]
                        keep: float = LEAVE_KEEP) -> float:
     """The loop delay [s] the tracking gains take keeping ``keep`` (eq. (20) per joint).
 
-    The least over the joints; the paper's gains: 15.0 ms keeping 20 degrees (joint 1),
-    10.6 ms keeping 40.
+    The least over the joints; the paper's gains: 15.1 ms keeping 20 degrees (joint 1),
+    10.8 ms keeping 40.
     """
     return float(np.min(delay_margin(np.asarray(kp), np.asarray(kd), keep)))
 
 
 class LoopDelay:
-    """Each command's delay [ns] over the last ``window_ns``, and their median."""
+    """Each command's delay [ns] over the last ``window_ns``, and their quantiles."""
 
     def __init__(self, window_ns: int = 500_000_000,
                  max_interval_ns: int = 50_000_000) -> None:
@@ -85,18 +85,15 @@ class LoopDelay:
             rows.popleft()
 
     def quantiles_ns(self, *q: float) -> list[float]:
-        """The window's delays [ns] at the quantiles ``q`` in [0, 1] (0 before two commands)."""
+        """The window's delays [ns] at the quantiles ``q`` in [0, 1] (0 before two commands).
+
+        The guard leaves tracking on the median, not the mean: a single gap of the loop
+        is a disturbance its feedback rejects, a delay most of its commands have is one
+        it lives with.
+        """
         if not self._rows:
             return [0.0] * len(q)
         return [float(x) for x in np.quantile([d for _, d in self._rows], q)]
-
-    def median_ns(self) -> float:
-        """The median delay [ns] of the window's commands (0 before two commands).
-
-        The median, not the mean: a single gap of the loop is a disturbance its feedback
-        rejects, a delay most of its commands have is one it lives with.
-        """
-        return float(np.median([d for _, d in self._rows])) if self._rows else 0.0
 
     @property
     def full(self) -> bool:

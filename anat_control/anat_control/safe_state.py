@@ -168,10 +168,12 @@ class SafeState:
         if self.entered_ns is None:
             change()
             return
-        before = self._stop_torque(t_ns, q, v)
+        kp, kd = self.hold.kp.copy(), self.hold.kd.copy()
         if not change():
             return
-        self.offset = self._offset_at(t_ns) + before - self._stop_torque(t_ns, q, v)
+        q_r, v_r, _ = self.reference(t_ns)
+        jump = (kp - self.hold.kp) * (q_r - q) + (kd - self.hold.kd) * (v_r - v)
+        self.offset = self._offset_at(t_ns) + jump
         step = None if max_step is None else np.asarray(max_step, dtype=float)
         self._ramp_offset(t_ns, step, period_ns)
 

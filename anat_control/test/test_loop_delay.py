@@ -70,16 +70,16 @@ def test_the_loop_delay_is_the_median_of_age_plus_half_the_interval():
     assert not delay.full  # 236 ms of commands: less than half the window
     t = _feed(delay, t, 10, 4 * MS, 1 * MS)
     assert delay.full
-    assert delay.median_ns() == 3 * MS
+    assert delay.quantiles_ns(0.5)[0] == 3 * MS
     t = _feed(delay, t + 50 * MS, 1, 0, 1 * MS)  # a gap of the loop
-    assert delay.median_ns() == 3 * MS
+    assert delay.quantiles_ns(0.5)[0] == 3 * MS
     # A loop that runs late for good: answers 12 ms old, 8 ms apart.
     t = _feed(delay, t, 200, 8 * MS, 12 * MS)
-    assert delay.median_ns() == 16 * MS
+    assert delay.quantiles_ns(0.5)[0] == 16 * MS
     # Intervals are counted at most max_interval: a lost state's business beyond it.
     capped = LoopDelay(max_interval_ns=50 * MS)
     _feed(capped, 0, 3, 400 * MS, 0)
-    assert capped.median_ns() == 25 * MS
+    assert capped.quantiles_ns(0.5)[0] == 25 * MS
 
 
 def test_the_guard_leaves_tracking_when_late_and_resumes_after_a_second_in_time():
