@@ -59,7 +59,7 @@ from anat_ros_util.qos import (
     state_qos,
 )
 from anat_ros_util.stamps import NS_PER_S, QueueLag, set_stamp, stamp_refusal, steady_ns
-from anat_ros_util.throttle import SOON_NS, KindThrottle, RecentReport
+from anat_ros_util.throttle import KindThrottle, RecentReport
 
 
 class ControllerNode(Node):
@@ -116,7 +116,7 @@ class ControllerNode(Node):
                                                  state_qos(self.config.mode))
         self.tool_pub = self.create_publisher(PointStamped, 'tool_position', RECORD_QOS)
         self.error_pub = self.create_publisher(JointState, '~/tracking_error', RECORD_QOS)
-        self.diagnostics = DiagnosticsPublisher(self)
+        self.diagnostics = DiagnosticsPublisher(self, diagnose=self._diagnose)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, STATE_QOS)
         self.create_subscription(JointTrajectory, 'joint_reference', self._on_reference,
                                  REFERENCE_QOS)
@@ -139,7 +139,6 @@ class ControllerNode(Node):
         # The loop's state is reported at once when it changes (tracking, holding), and a
         # refused input, not only at the next 1 Hz report; at most every SOON_NS.
         self.last_kind: TickKind | None = None
-        self.soon = KindThrottle(SOON_NS)
 
     def _apply(self, config: ControllerConfig) -> None:
         """Post-set: the new gains and timeouts take effect from the next tick."""
@@ -405,8 +404,7 @@ class ControllerNode(Node):
 
     def _report_change(self) -> None:
         """/diagnostics now: the loop's state changed, or an input was refused (SOON_NS)."""
-        if self.soon.allow('report', steady_ns()):
-            self._diagnose()
+        self.diagnostics.soon()
 
     def _soft_limited(self, q: np.ndarray, v: np.ndarray, bound: np.ndarray) -> None:
         """Count a tick the soft limits bound; say which joint, at most once per 5 s."""

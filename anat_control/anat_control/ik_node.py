@@ -42,7 +42,7 @@ from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import LATCHED_QOS, REFERENCE_QOS, STATE_QOS
 from anat_ros_util.stamps import steady_ns
-from anat_ros_util.throttle import SOON_NS, KindThrottle, RecentReport
+from anat_ros_util.throttle import KindThrottle, RecentReport
 
 #: The most workspace points held while waiting to start (100 s at 1 kHz).
 MAX_PENDING = 100_000
@@ -71,7 +71,6 @@ class IkNode(Node):
         self.warned_unplanned = False
         self.clip = RecentReport()  # the newest reference clipped at a joint limit
         self.throttle = KindThrottle()
-        self.soon = KindThrottle(SOON_NS)  # a refusal in /diagnostics at once
         self.refusal = RecentReport()
         self.params.on_change(self._apply)
         self.ref: JointReference | None = None
@@ -93,7 +92,7 @@ class IkNode(Node):
 
         self.reference_pub = self.create_publisher(JointTrajectory, 'joint_reference',
                                                    REFERENCE_QOS)
-        self.diagnostics = DiagnosticsPublisher(self)
+        self.diagnostics = DiagnosticsPublisher(self, diagnose=self._diagnose)
         # joint_states is only needed once, to seed the start; it is dropped after that.
         self.state_sub = self.create_subscription(JointState, 'joint_states',
                                                   self._on_joint_states, STATE_QOS)
@@ -152,8 +151,7 @@ class IkNode(Node):
         self.refusal.note(message, now)
         if self.throttle.allow(kind, now):
             self.get_logger().error(message)
-        if self.soon.allow('report', now):
-            self._diagnose()
+        self.diagnostics.soon(now)
 
     def _on_workspace(self, msg: MultiDOFJointTrajectory) -> None:
         self.last_input_ns = steady_ns()

@@ -457,11 +457,16 @@ BATTERY: list[tuple[str, str, str, str, Any]] = [
 ]
 
 
-def battery(out: str) -> None:
-    """Publish each bad input of BATTERY in turn (5 messages each).
+#: Bad messages per case of BATTERY, published back to back.
+BURST = 5
 
-    For each case, writes the target node's counter in its last report before and its
-    first report after (diagnostics come at 1 Hz), that report's level and message,
+
+def battery(out: str) -> None:
+    """Publish each bad input of BATTERY in turn (BURST messages each).
+
+    For each case, writes the target node's counter in its last report before and in
+    its report after that counts the whole burst (a node reports a refusal at once and
+    a burst within SOON_NS), that report's level and message,
     every report of that node until one names the refusal (a transient ERROR may come
     first), and the efforts commanded and applied meanwhile, until the controller's
     first command after the bad input; at the end, whether every node
@@ -528,20 +533,28 @@ def battery(out: str) -> None:
         return got if got is not None and got[0] > since else None
 
     targets = {target for _, _, target, _, _ in BATTERY}
-    # Discovery: every publisher of ours matched, a report of every node heard.
+    # Discovery: every publisher of ours matched, a report of every node heard, and the
+    # loop's streams too (the plant sends its true state only to a listener it knows).
     spin_until(lambda: all(p.get_subscription_count() > 0 for p in publishers.values())
-               and targets <= set(reports), 60.0)
+               and targets <= set(reports) and bool(applied and commanded and errors), 60.0)
     errors.clear()
     results = []
     for case, topic, target, counter, make in BATTERY:
         before = report_after(target, 0.0)
+        counted = int((before[1].get(counter) if before is not None else None) or 0)
         c0, a0 = len(commanded), len(applied)
-        for _ in range(5):
+        for _ in range(BURST):
             publishers[topic].publish(make(node.get_clock().now().nanoseconds))
             rclpy.spin_once(node, timeout_sec=0.0)
         sent = time.monotonic()
         c_sent = len(commanded)
-        after = report_after(target, sent + 0.05)
+        # The target reports the first refusal at once and the whole burst within its
+        # SOON_NS: the first report after the burst that counts all of it (else, after
+        # the timeout, the newest: the test finds what it lacks).
+        spin_until(lambda since=sent, who=target, key=counter, n=counted:
+                   who in reports and reports[who][0] > since
+                   and int(reports[who][1].get(key) or 0) >= n + BURST, 5.0)
+        after = report_after(target, sent)
         # A report of the target naming the refusal (a transient ERROR may come first),
         # and a command of the controller's after the bad input: the good inputs kept
         # flowing.

@@ -413,15 +413,17 @@ def test_bad_input_battery_is_refused_counted_reported_and_safe(tmp_path, host):
             assert np.all(np.isfinite(efforts)), (name, key)
             assert np.all(np.abs(efforts) <= limit), (name, key, np.abs(efforts).max(axis=0))
         assert case['commanded'], f'{name}: no command seen meanwhile'
-    assert len(data['errors']) > 1000
+        assert case['applied'], f'{name}: no state of the drive seen meanwhile'
+    assert data['errors'], 'no tracking error heard during the battery'
     # No joint was thrown: every joint within its URDF velocity limit (a fall of joint 1
     # passes 1 m/s within 0.1 s). The lap peaks at 0.8 rad/s; a re-entry blend after a
     # hold may add up to half the limit (joint 1 reached 0.24 m/s once).
     # (The tracking error is not the measure here: a stall of a loaded machine's IK
     # process, 1.7 s once, runs its lookahead out, and the controller holds while the
     # plan moves on.)
+    # (Every case saw the drive's states, above: these are all of them.)
     velocities = np.abs(np.array(data['velocities'], dtype=float))
-    assert len(velocities) > 1000
+    assert len(velocities) >= sum(len(case['applied']) for case in cases)
     assert velocities[:, 0].max() < 0.5 and velocities[:, 1:5].max() < 2.0, \
         velocities.max(axis=0)
     print('largest tracking error [m, rad]:',

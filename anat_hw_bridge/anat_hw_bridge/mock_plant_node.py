@@ -51,7 +51,7 @@ from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import LOCKSTEP_STATE_QOS, RECORD_QOS, STATE_QOS, state_qos
 from anat_ros_util.stamps import set_stamp, steady_ns
-from anat_ros_util.throttle import SOON_NS, KindThrottle, RecentReport
+from anat_ros_util.throttle import KindThrottle, RecentReport
 
 
 class MockPlantNode(Node):
@@ -76,7 +76,6 @@ class MockPlantNode(Node):
                        'refused_names': 0, 'refused_length': 0, 'refused_non_finite': 0,
                        'refused_invalid': 0, 'refused_late': 0, 'timeouts': 0}
         self.throttle = KindThrottle()
-        self.soon = KindThrottle(SOON_NS)  # a refusal in /diagnostics at once
         self.refusal = RecentReport()  # the newest refused input, for /diagnostics
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.monitor = LoopMonitor(1.0 / self.config.rate)
@@ -105,7 +104,7 @@ class MockPlantNode(Node):
         # Lockstep: the true state from the first step on (latched, so a recorder that
         # matches late gets it too). Real time: only to a listener (it costs the loop).
         self.true_always = self.config.mode == 'lockstep'
-        self.diagnostics = DiagnosticsPublisher(self)
+        self.diagnostics = DiagnosticsPublisher(self, diagnose=self._diagnose)
         self.clock_pub = (self.create_publisher(ClockMsg, '/clock', LOCKSTEP_STATE_QOS)
                           if self.config.mode == 'lockstep' else None)
         self.create_subscription(JointState, 'effort_command', self._on_command, STATE_QOS)
@@ -134,8 +133,7 @@ class MockPlantNode(Node):
         self.refusal.note(message, now)
         if self.throttle.allow(kind, now):
             self.get_logger().error(message)
-        if self.soon.allow('report', now):
-            self._diagnose()
+        self.diagnostics.soon(now)
 
     def _on_command(self, msg: JointState) -> None:
         try:
@@ -224,6 +222,8 @@ class MockPlantNode(Node):
                                       f'{reaction!r} engaged')
         elif event is BrakeEvent.OFF:
             self.get_logger().info(f'effort_command received: {reaction!r} released')
+        if event is not None:  # the drive's own reaction, engaged or released: at once
+            self.diagnostics.soon()
 
     def _measurement(self) -> tuple[np.ndarray, np.ndarray]:
         """What the encoders report now (measured once a step)."""

@@ -59,7 +59,7 @@ from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import LOCKSTEP_STATE_QOS, STATE_QOS, state_qos
 from anat_ros_util.stamps import QueueLag, set_stamp, stamp_refusal, steady_ns
-from anat_ros_util.throttle import SOON_NS, KindThrottle, RecentReport
+from anat_ros_util.throttle import KindThrottle, RecentReport
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
@@ -90,10 +90,10 @@ class SerialBridgeNode(LifecycleNode):
         self.clock_pub = (self.create_publisher(ClockMsg, '/clock', LOCKSTEP_STATE_QOS)
                           if self.lockstep else None)
         self.create_subscription(JointState, 'effort_command', self._on_command, STATE_QOS)
-        self.diagnostics = DiagnosticsPublisher(self, hardware_id='anat_mcu_link')
+        self.diagnostics = DiagnosticsPublisher(self, hardware_id='anat_mcu_link',
+                                                diagnose=self._diagnose)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.throttle = KindThrottle()
-        self.soon = KindThrottle(SOON_NS)  # a refusal in /diagnostics at once
         self.refusal = RecentReport()
         self.lock = threading.Lock()  # the port's writes and the link's state
         self.port: serial.SerialBase | None = None
@@ -477,8 +477,7 @@ class SerialBridgeNode(LifecycleNode):
         self.refusal.note(message, now)
         if self.throttle.allow(kind, now):
             self.get_logger().error(message)
-        if self.soon.allow('report', now):
-            self._diagnose()
+        self.diagnostics.soon(now)
 
     # Watchdogs ---------------------------------------------------------------------
     def _watch(self) -> None:
@@ -509,8 +508,8 @@ class SerialBridgeNode(LifecycleNode):
             self._send_safe('effort_command only late (max_command_latency '
                             f'{self.config.max_command_latency:g} s)' if late else
                             f'no effort_command within {self.config.command_timeout:g} s')
-            if not self.enabled and self.soon.allow('report', now_ns):
-                self._diagnose()  # torque disabled: in /diagnostics at once
+            if not self.enabled:
+                self.diagnostics.soon(now_ns)  # torque disabled: in /diagnostics at once
         elif stale and now_ns - self.last_poll_ns > 0.1e9:
             self.last_poll_ns = now_ns
             self._write(p.Heartbeat())

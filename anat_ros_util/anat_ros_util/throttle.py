@@ -29,6 +29,46 @@ class KindThrottle:
         return True
 
 
+class SoonReport:
+    """A report at once on an event, at most one per ``period_ns``, none held back for long.
+
+    An event (an input refused, the node's state changed) is reported at once unless a
+    report of this kind went out less than ``period_ns`` [ns] before; then it is held
+    back and :meth:`due` says when to report it, at the end of that period. Any report
+    (the 1 Hz one too, :meth:`reported`) covers the events held back. So a burst of
+    refusals is reported at its first and, within ``period_ns``, counted whole. Pure
+    (time is an argument).
+    """
+
+    def __init__(self, period_ns: int = SOON_NS) -> None:
+        """Nothing reported, nothing held back."""
+        self.period_ns = int(period_ns)
+        self.last_ns: int | None = None
+        self.held = False
+
+    def _free(self, now_ns: int) -> bool:
+        return self.last_ns is None or now_ns - self.last_ns >= self.period_ns
+
+    def event(self, now_ns: int) -> bool:
+        """An event at ``now_ns``: whether to report it now (else it is held back)."""
+        if self._free(now_ns):
+            self.last_ns, self.held = int(now_ns), False
+            return True
+        self.held = True
+        return False
+
+    def due(self, now_ns: int) -> bool:
+        """Whether an event held back is to be reported now (ask at least each period)."""
+        if self.held and self._free(now_ns):
+            self.last_ns, self.held = int(now_ns), False
+            return True
+        return False
+
+    def reported(self) -> None:
+        """A report went out: it covers every event held back."""
+        self.held = False
+
+
 class RecentReport:
     """The newest report and when it came, so /diagnostics can raise a level for a while.
 
