@@ -194,7 +194,7 @@ def test_killed_controller_leaves_the_robot_to_the_drive(tmp_path, reaction, kil
             if reaction == 'hold':
                 margin("joint 1 in the drive's hold", max(after) - min(after), 1e-3)
                 assert max(after) - min(after) < 1e-3, (k, min(after), max(after))
-                wait_for(lambda since=t_kill: status_since(  # diagnostics come at 1 Hz
+                wait_for(lambda since=t_kill: status_since(  # reported as it engages
                     follow, PLANT, since, "on_command_loss 'hold' engaged"), 3.0,
                     f'the plant to report its hold (kill {k})')
             else:
