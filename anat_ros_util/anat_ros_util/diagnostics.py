@@ -49,7 +49,7 @@ class DiagnosticsPublisher:
         self.publisher: Publisher = node.create_publisher(DiagnosticArray, '/diagnostics',
                                                           DIAGNOSTICS_QOS)
         self.diagnose = diagnose
-        self.soon_report = SoonReport(SOON_NS)
+        self.soon_report = SoonReport()
         if diagnose is not None:
             node.create_timer(SOON_NS * 1e-9, self._held_back,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
