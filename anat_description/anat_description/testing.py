@@ -10,6 +10,7 @@ from __future__ import annotations
 import fcntl
 import tempfile
 from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -42,34 +43,91 @@ def random_q(anat: AnatModel, rng: np.random.Generator) -> np.ndarray:
     return rng.uniform(model.lowerPositionLimit, model.upperPositionLimit)
 
 
-#: The machine-wide lock the tests share, in the system's temporary folder.
+#: The machine-wide lock the tests share, in the system's temporary folder: a starved
+#: real-time safety test holds it alone, every other test shares it.
 MACHINE_LOCK = 'anat-tests-machine.lock'
+#: The lock of the real-time safety tests: one of them at a time.
+REALTIME_LOCK = 'anat-tests-realtime.lock'
+#: The gate a test passes to take its share of MACHINE_LOCK; a starved test waiting for
+#: the machine holds it closed, so no test starts while it waits.
+GATE_LOCK = 'anat-tests-gate.lock'
+#: The pytest-xdist group of the real-time safety tests: one worker runs them in turn,
+#: first, while the others run the rest of the suite.
+REALTIME_GROUP = 'realtime'
 
 
-def alone_test(request: pytest.FixtureRequest) -> bool:
-    """Whether the test runs alone: a real-time safety test, quiet or starved.
-
-    Those take the ``host`` fixture or a ``starved`` parameter (docs/testing.md, rule 3):
-    quiet means the host as it is, starved two busy processes beside its graph, neither
-    another test's graph.
-    """
-    callspec = getattr(request.node, 'callspec', None)
+def _host_params(item: object) -> dict[str, object]:
+    callspec = getattr(item, 'callspec', None)
     params = callspec.params if callspec is not None else {}
-    return 'host' in params or 'starved' in params
+    return {k: params[k] for k in ('host', 'starved') if k in params}
+
+
+def realtime_test(item: object) -> bool:
+    """Whether ``item`` is a real-time safety test, quiet or starved.
+
+    Those take the ``host`` fixture or a ``starved`` parameter (docs/testing.md, rule 3).
+    """
+    return bool(_host_params(item))
+
+
+def starved_test(item: object) -> bool:
+    """Whether ``item`` is a real-time safety test on a starved host (its own busy processes)."""
+    params = _host_params(item)
+    return params.get('host') == 'starved' or params.get('starved') is True
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The real-time safety tests first, in one pytest-xdist group (REALTIME_GROUP).
+
+    One worker runs them in turn from the start while the others take the rest, so no
+    worker waits for another's real-time test (:func:`machine_share`) but during a
+    starved one.
+    """
+    realtime = [item for item in items if realtime_test(item)]
+    for item in realtime:
+        item.add_marker(pytest.mark.xdist_group(REALTIME_GROUP))
+    items[:] = realtime + [item for item in items if not realtime_test(item)]
 
 
 @pytest.fixture(autouse=True)
 def machine_share(request: pytest.FixtureRequest) -> Iterator[None]:
-    """A real-time safety test has the machine to itself; the others share it.
+    """The test's share of the machine (:func:`machine_shared`)."""
+    with machine_shared(request.node, Path(tempfile.gettempdir())):
+        yield
 
-    Under pytest-xdist tests run side by side: every test holds a shared lock on
-    MACHINE_LOCK, a real-time safety test (:func:`alone_test`) an exclusive lock, so it
-    starts when no other test runs and none starts beside it. Its host is then exactly
-    the one it asks for: as it is, or starved by its own busy processes.
+
+@contextmanager
+def machine_shared(item: object, folder: Path) -> Iterator[None]:
+    """One real-time safety test at a time; a starved one has the machine to itself.
+
+    Under pytest-xdist tests run side by side. A real-time safety test
+    (:func:`realtime_test`) holds REALTIME_LOCK exclusively, so no other one runs beside
+    it. Quiet, it shares MACHINE_LOCK with the rest of the suite: its host is the
+    host as it is, other tests running. Starved (:func:`starved_test`), it holds
+    MACHINE_LOCK exclusively: it starts when no other test runs and none starts beside
+    it, so its load is its own busy processes, as rule 3 sets it. A test takes its share
+    through GATE_LOCK, which a starved test holds closed while it waits and runs:
+    ``flock`` favours no waiter, and the tests starting one after another beside it
+    would otherwise keep the machine shared for minutes. The locks are files in
+    ``folder`` (the fixture's: the system's temporary folder).
     """
-    path = Path(tempfile.gettempdir()) / MACHINE_LOCK
+    with ExitStack() as stack:
+        if realtime_test(item):
+            stack.enter_context(_flocked(folder / REALTIME_LOCK, fcntl.LOCK_EX))
+        if starved_test(item):
+            stack.enter_context(_flocked(folder / GATE_LOCK, fcntl.LOCK_EX))
+            stack.enter_context(_flocked(folder / MACHINE_LOCK, fcntl.LOCK_EX))
+        else:
+            with _flocked(folder / GATE_LOCK, fcntl.LOCK_SH):
+                stack.enter_context(_flocked(folder / MACHINE_LOCK, fcntl.LOCK_SH))
+        yield
+
+
+@contextmanager
+def _flocked(path: Path, how: int) -> Iterator[None]:
+    """``flock(how)`` on ``path`` for the block (created if missing)."""
     with path.open('a') as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX if alone_test(request) else fcntl.LOCK_SH)
+        fcntl.flock(lock, how)
         try:
             yield
         finally:

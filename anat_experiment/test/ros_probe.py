@@ -547,7 +547,7 @@ def battery(out: str) -> None:
             publishers[topic].publish(make(node.get_clock().now().nanoseconds))
             rclpy.spin_once(node, timeout_sec=0.0)
         sent = time.monotonic()
-        c_sent = len(commanded)
+        c_sent, a_sent = len(commanded), len(applied)
         # The target reports the first refusal at once and the whole burst within its
         # SOON_NS: the first report after the burst that counts all of it (else, after
         # the timeout, the newest: the test finds what it lacks).
@@ -556,11 +556,12 @@ def battery(out: str) -> None:
                    and int(reports[who][1].get(key) or 0) >= n + BURST, 5.0)
         after = report_after(target, sent)
         # A report of the target naming the refusal (a transient ERROR may come first),
-        # and a command of the controller's after the bad input: the good inputs kept
-        # flowing.
-        spin_until(lambda since=sent, who=target, seen=c_sent: any(
+        # and a command of the controller's and a state of the drive's after the bad
+        # input: the good inputs kept flowing.
+        spin_until(lambda since=sent, who=target, seen=c_sent, states=a_sent: any(
             key == who and t > since and level >= 1 and 'refused' in text
-            for t, key, level, text in messages) and len(commanded) > seen, 10.0)
+            for t, key, level, text in messages) and len(commanded) > seen
+            and len(applied) > states, 10.0)
         said = [(level, text) for t, key, level, text in messages
                 if key == target and t > sent]
         results.append({

@@ -32,7 +32,10 @@ def cells(out: Path) -> dict[tuple[str, str], dict]:
 
 
 def test_every_cell_is_measured_and_the_table_is_the_same_twice(tmp_path):
-    """Three laws x five scenarios on a short lap, twice: the same table, every cell filled.
+    """Three laws x five scenarios on a short lap, every cell filled; the noisy ones twice.
+
+    The seeded-noise column (``sensors``) run again gives the same numbers to the bit, so
+    the same table (the other columns have no random input).
 
     Each scenario changes what it should: the heavier plant and the delay raise the
     hierarchical law's error, the noisy encoders its RMS; PD + gravity is the worst law
@@ -42,11 +45,13 @@ def test_every_cell_is_measured_and_the_table_is_the_same_twice(tmp_path):
     """
     params = short_lap(tmp_path)
     outs = [tmp_path / 'one', tmp_path / 'two']
-    for out in outs:
-        assert main(['--offline', '--params', str(params), '--out', str(out)]) == 0
+    assert main(['--offline', '--params', str(params), '--out', str(outs[0])]) == 0
+    assert main(['--offline', '--params', str(params), '--scenarios', 'sensors',
+                 '--out', str(outs[1])]) == 0
     first, second = cells(outs[0]), cells(outs[1])
-    assert first == second  # the noise's seed is fixed: the same numbers to the bit
-    assert (outs[0] / 'compare.md').read_text() == (outs[1] / 'compare.md').read_text()
+    assert set(second) == {(law, 'sensors') for law in LAW_ORDER}
+    for key, cell in second.items():  # the noise's seed is fixed: the same numbers
+        assert cell == first[key], key
     assert set(LAW_ORDER) == set(LAWS)  # the table covers every law the controller has
     assert set(first) == {(law, s) for law in LAW_ORDER for s in SCENARIO_NAMES}
     for key, cell in first.items():

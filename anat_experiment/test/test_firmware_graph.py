@@ -73,28 +73,35 @@ def test_lockstep_through_the_firmware_tracks_the_rectangle_the_same_twice(tmp_p
     applies a command two ticks after the state it answers, where the emulator in
     lockstep applies it at once). Every tick came; at every physics step of the run the
     firmware's encoder count is the plant's; the harness replayed every edge; the bag and
-    the figures are there as with the other plants. A second run, on another domain, at
-    another machine load and with its bridge's process stopped (SIGSTOP) for 3 s
-    mid-motion, as a loaded machine may stall one, gives the same errors and, over the
-    experiment, the same trace of every joint MCU, step for step (the runs end where each
-    graph stopped): lockstep time waits for a live host however long it takes.
+    the figures are there as with the other plants. A second run at the same time, on
+    another domain, the two sharing the machine (each interleaved with the other as it
+    happens), and with its bridge's process stopped (SIGSTOP) for 3 s mid-motion, as a
+    loaded machine may stall one, gives the same errors and, over the experiment, the
+    same trace of every joint MCU, step for step (the runs end where each graph
+    stopped): lockstep time waits for a live host however long it takes.
     """
-    runs, stalled = [], []
-    for k in range(2):
-        out = tmp_path / f'run{k}'
-        staller = threading.Thread(target=_stall_the_bridge, args=(out, 3.0, stalled))
-        if k == 1:
-            staller.start()
-        try:
-            run, metrics = experiment(out, new_domain_id(), '--mode', 'lockstep', '--plant',
-                                      'firmware', bag=k == 0, timeout=600.0)
-        finally:
-            if k == 1:
-                staller.join()
+    outs = [tmp_path / f'run{k}' for k in range(2)]
+    done: dict[int, tuple] = {}
+    stalled: list[float] = []
+
+    def run_one(k: int) -> None:
+        done[k] = experiment(outs[k], new_domain_id(), '--mode', 'lockstep', '--plant',
+                             'firmware', bag=k == 0, timeout=600.0)
+
+    threads = [threading.Thread(target=run_one, args=(k,)) for k in range(2)]
+    threads.append(threading.Thread(target=_stall_the_bridge, args=(outs[1], 3.0, stalled)))
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    runs = []
+    for k, out in enumerate(outs):
+        assert k in done, f'run {k} raised (its error is printed above)'
+        run, metrics = done[k]
         assert run.returncode == 0, run.stdout + run.stderr
         runs.append((out, metrics, read_trace(out / 'firmware_trace.csv')))
-    assert stalled and 2.0 <= stalled[0] < metrics['duration_s'], stalled  # mid-motion
     out, metrics, (t, cols) = runs[0]
+    assert stalled and 2.0 <= stalled[0] < metrics['duration_s'], stalled  # mid-motion
     assert metrics['plant'] == 'firmware' and metrics['control_rate_hz'] == 1000.0
     assert max(metrics['max_abs_joint_error_rad']) < 0.075, metrics
     assert metrics['ticks'] == metrics['expected_ticks']

@@ -130,9 +130,10 @@ def test_lockstep_with_noise_repeats_exactly_and_agrees_with_offline(tmp_path):
 
     The first runs composed (the default: one anat_graph process, EventsExecutor) and
     gets its domain only from an exported ROS_DOMAIN_ID; the second runs one process per
-    node on the SingleThreadedExecutor and shares the machine with a process that keeps
-    one core busy. The offline loop on the same parameter file gives the same figures,
-    measured and true.
+    node on the SingleThreadedExecutor, its pace and interleaving another. The offline
+    loop on the same parameter file gives the same figures, measured and true. (On a
+    loaded host, the same: ``make test-starved`` runs this test beside two busy
+    processes.)
     """
     domain = new_domain_id()
     params = scenario_file(tmp_path, 3.0)
@@ -140,14 +141,8 @@ def test_lockstep_with_noise_repeats_exactly_and_agrees_with_offline(tmp_path):
                            str(params), exported=True)
     assert first.returncode == 0, first.stdout + first.stderr
     assert m1['domain_id'] == domain and 'isolated' not in first.stderr
-    hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'],
-                           start_new_session=True)
-    try:
-        second, m2 = experiment(tmp_path / 'run2', domain, '--mode', 'lockstep', '--params',
-                                str(params), '--layout', 'processes', '--executor', 'single')
-    finally:
-        hog.kill()
-        hog.wait()
+    second, m2 = experiment(tmp_path / 'run2', domain, '--mode', 'lockstep', '--params',
+                            str(params), '--layout', 'processes', '--executor', 'single')
     assert second.returncode == 0, second.stdout + second.stderr
     assert (m1['layout'], m1['executor'], m2['layout'], m2['executor']) == (
         'composed', 'events', 'processes', 'single')

@@ -10,6 +10,7 @@ import json
 import os
 import signal
 import subprocess
+import threading
 import time
 from contextlib import ExitStack
 from pathlib import Path
@@ -37,6 +38,8 @@ from ros_helpers import (
 )
 
 BRIDGE = 'anat_serial_bridge'
+#: The golden metrics of the lockstep runs (test_ros_graph).
+DATA = HERE / 'data'
 #: [Hz] the emulated MCU's rate in the rig's tests: an emulator, a bridge, a controller
 #: and a probe in processes. What they check holds at any speed of the host.
 RATE = 250.0
@@ -205,26 +208,37 @@ def test_lockstep_through_the_pty_tracks_as_the_mock_plant_does(tmp_path):
     within 1e-4 rad (measured: 1e-5). With the realistic chain (a 4000-level PWM as the
     current-regulating bridge's reference, the supply's headroom against the back-EMF,
     the current sensor) it tracks within the paper's 0.075 rad (measured: 0.039 on joint
-    5, whose drive's step is 12.5 mN.m).
+    5, whose drive's step is 12.5 mN.m). The mock plant's run is the golden one
+    (``data/metrics_1lap_golden.json``, which test_ros_graph's lockstep run equals to the
+    bit); the two emulator runs go side by side, each on its domain.
     """
-    domain = new_domain_id()
-    mock_run, mock = experiment(tmp_path / 'mock', domain, '--mode', 'lockstep')
-    assert mock_run.returncode == 0, mock_run.stdout + mock_run.stderr
-    ideal_run, ideal = experiment(tmp_path / 'ideal', domain, '--mode', 'lockstep',
-                                  '--plant', 'emulator', '--actuators', 'ideal')
+    mock = json.loads((DATA / 'metrics_1lap_golden.json').read_text())
+    runs: dict[str, tuple] = {}
+
+    def run_with(actuators: str) -> None:
+        runs[actuators] = experiment(tmp_path / actuators, new_domain_id(), '--mode',
+                                     'lockstep', '--plant', 'emulator', '--actuators',
+                                     actuators)
+
+    threads = [threading.Thread(target=run_with, args=(a,)) for a in ('ideal', 'realistic')]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert set(runs) == {'ideal', 'realistic'}, 'a run raised (its error is printed above)'
+    ideal_run, ideal = runs['ideal']
     assert ideal_run.returncode == 0, ideal_run.stdout + ideal_run.stderr
     assert ideal['plant'] == 'emulator' and 'max_abs_joint_error_true_rad' not in ideal
     assert ideal['ticks'] == ideal['expected_ticks'] == mock['ticks']
     differences = [abs(a - b) for a, b in zip(ideal['max_abs_joint_error_rad'],
                                               mock['max_abs_joint_error_rad'], strict=True)]
     assert max(differences) < 1e-4, differences
-    real_run, real = experiment(tmp_path / 'real', domain, '--mode', 'lockstep',
-                                '--plant', 'emulator')
+    real_run, real = runs['realistic']
     assert real_run.returncode == 0, real_run.stdout + real_run.stderr
     assert max(real['max_abs_joint_error_rad']) < 0.075, real
     # Not the mock's: the actuators quantize and saturate.
     assert max(real['max_abs_joint_error_rad']) > 10 * max(mock['max_abs_joint_error_rad'])
-    log = (tmp_path / 'real' / 'logs' / 'anat_mcu_emulator.log').read_text()
+    log = (tmp_path / 'realistic' / 'logs' / 'anat_mcu_emulator.log').read_text()
     assert '0 NAKs, 0 watchdog trips' in log, log
 
 
