@@ -76,13 +76,20 @@ def clean_env(python: Path) -> dict[str, str]:
 
 
 def colcon(base: Path, python: Path, verb: str, *extra: str) -> subprocess.CompletedProcess:
-    """Run ``colcon VERB`` with ``python`` on the workspace, its folders under ``base``."""
+    """Run ``colcon VERB`` with ``python`` on the workspace, its folders under ``base``.
+
+    Its temporary folder is its own (``base/tmp``), as on a new user's machine: the
+    tests ``colcon test`` runs take their share of the machine there, not in this
+    suite's locks (a starved test waiting for this one would keep them waiting).
+    """
+    tmp = base / 'tmp'
+    tmp.mkdir(exist_ok=True)
     result = subprocess.run(
         [str(python), '-c', 'import sys; from colcon_core.command import main; '
          'sys.exit(main())', '--log-base', str(base / 'log'), verb, '--base-paths', str(ROOT),
          '--build-base', str(base / 'build'), '--install-base', str(base / 'install'),
          *extra], cwd=base, capture_output=True, text=True, timeout=300,
-        env={**clean_env(python), 'COLCON_HOME': str(base / 'home')})
+        env={**clean_env(python), 'COLCON_HOME': str(base / 'home'), 'TMPDIR': str(tmp)})
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     return result
 
