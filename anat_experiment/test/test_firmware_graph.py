@@ -9,8 +9,8 @@ from __future__ import annotations
 import json
 import os
 import signal
-import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from pathlib import Path
 
@@ -81,23 +81,15 @@ def test_lockstep_through_the_firmware_tracks_the_rectangle_the_same_twice(tmp_p
     stopped): lockstep time waits for a live host however long it takes.
     """
     outs = [tmp_path / f'run{k}' for k in range(2)]
-    done: dict[int, tuple] = {}
     stalled: list[float] = []
-
-    def run_one(k: int) -> None:
-        done[k] = experiment(outs[k], new_domain_id(), '--mode', 'lockstep', '--plant',
-                             'firmware', bag=k == 0, timeout=600.0)
-
-    threads = [threading.Thread(target=run_one, args=(k,)) for k in range(2)]
-    threads.append(threading.Thread(target=_stall_the_bridge, args=(outs[1], 3.0, stalled)))
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        futures = [pool.submit(experiment, out, new_domain_id(), '--mode', 'lockstep',
+                               '--plant', 'firmware', bag=k == 0, timeout=600.0)
+                   for k, out in enumerate(outs)]
+        pool.submit(_stall_the_bridge, outs[1], 3.0, stalled)
     runs = []
-    for k, out in enumerate(outs):
-        assert k in done, f'run {k} raised (its error is printed above)'
-        run, metrics = done[k]
+    for out, future in zip(outs, futures, strict=True):
+        run, metrics = future.result()
         assert run.returncode == 0, run.stdout + run.stderr
         runs.append((out, metrics, read_trace(out / 'firmware_trace.csv')))
     out, metrics, (t, cols) = runs[0]

@@ -10,8 +10,8 @@ import json
 import os
 import signal
 import subprocess
-import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from pathlib import Path
 
@@ -213,27 +213,18 @@ def test_lockstep_through_the_pty_tracks_as_the_mock_plant_does(tmp_path):
     bit); the two emulator runs go side by side, each on its domain.
     """
     mock = json.loads((DATA / 'metrics_1lap_golden.json').read_text())
-    runs: dict[str, tuple] = {}
-
-    def run_with(actuators: str) -> None:
-        runs[actuators] = experiment(tmp_path / actuators, new_domain_id(), '--mode',
-                                     'lockstep', '--plant', 'emulator', '--actuators',
-                                     actuators)
-
-    threads = [threading.Thread(target=run_with, args=(a,)) for a in ('ideal', 'realistic')]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
-    assert set(runs) == {'ideal', 'realistic'}, 'a run raised (its error is printed above)'
-    ideal_run, ideal = runs['ideal']
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {a: pool.submit(experiment, tmp_path / a, new_domain_id(), '--mode',
+                                  'lockstep', '--plant', 'emulator', '--actuators', a)
+                   for a in ('ideal', 'realistic')}
+    ideal_run, ideal = futures['ideal'].result()
     assert ideal_run.returncode == 0, ideal_run.stdout + ideal_run.stderr
     assert ideal['plant'] == 'emulator' and 'max_abs_joint_error_true_rad' not in ideal
     assert ideal['ticks'] == ideal['expected_ticks'] == mock['ticks']
     differences = [abs(a - b) for a, b in zip(ideal['max_abs_joint_error_rad'],
                                               mock['max_abs_joint_error_rad'], strict=True)]
     assert max(differences) < 1e-4, differences
-    real_run, real = runs['realistic']
+    real_run, real = futures['realistic'].result()
     assert real_run.returncode == 0, real_run.stdout + real_run.stderr
     assert max(real['max_abs_joint_error_rad']) < 0.075, real
     # Not the mock's: the actuators quantize and saturate.
