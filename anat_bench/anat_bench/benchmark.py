@@ -72,7 +72,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             'cores': lambda: run_cores(args.quick),
             'pingpong': lambda: run_pingpong(args.quick, domains, layouts),
             'loop': lambda: run_loop(args.quick, folder, domains, layouts),
-            'rates': lambda: run_rates(args.quick, folder, domains, layouts),
+            'rates': lambda: run_rates(args.quick, folder, domains, layouts, results.get('loop')),
             'lockstep': lambda: run_lockstep(args.quick, folder, domains, layouts),
             'serial': lambda: run_serial(args.quick, folder, domains),
             'firmware': lambda: run_firmware(args.quick, folder),

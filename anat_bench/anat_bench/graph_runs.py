@@ -118,26 +118,37 @@ def loop_figures(metrics: dict[str, Any]) -> dict[str, Any]:
 #: starves the reference pipeline of a slow 2-core machine (the controller then holds
 #: the whole run and there is no tracking to measure).
 QUICK_LOOP_RATE = 250.0
+#: [s] The quick variant's lap (after a 0.5 s start delay): about the shortest within the
+#: joint limits (the IK refuses a 1.5 s lap before motion).
+QUICK_LAP = 2.0
 
 
 def run_loop(quick: bool, folder: Path, domains: Domains, layouts: Sequence[str] = LAYOUTS
              ) -> dict[str, Any]:
     """Section 3, per layout (at QUICK_LOOP_RATE in the quick variant)."""
-    lap, rate = (2.0, QUICK_LOOP_RATE) if quick else (8.0, 1000.0)
+    lap, rate = (QUICK_LAP, QUICK_LOOP_RATE) if quick else (8.0, 1000.0)
     return {layout: {**loop_figures(experiment(folder, domains, 'realtime', layout, rate,
                                                lap)), 'rate_hz': rate}
             for layout in layouts}
 
 
-def run_rates(quick: bool, folder: Path, domains: Domains, layouts: Sequence[str] = LAYOUTS
-              ) -> dict[str, Any]:
-    """Section 4: the highest rate of a sweep with < 1 % of the periods missed."""
-    rates = (500.0,) if quick else (500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0)
+def run_rates(quick: bool, folder: Path, domains: Domains, layouts: Sequence[str] = LAYOUTS,
+              loop: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Section 4: the highest rate of a sweep with < 1 % of the periods missed.
+
+    The quick variant's sweep is one rate, QUICK_LOOP_RATE: section 3's run of the
+    layout when ``loop`` holds it (the quick loop runs at that rate), else a run of its
+    own.
+    """
+    rates = (QUICK_LOOP_RATE,) if quick else (500.0, 750.0, 1000.0, 1250.0, 1500.0, 2000.0)
+    lap = QUICK_LAP if quick else 2.0
     out: dict[str, Any] = {}
     for layout in layouts:
         sweep = {}
         for rate in rates:
-            figures = loop_figures(experiment(folder, domains, 'realtime', layout, rate, 2.0))
+            done = (loop or {}).get(layout, {})
+            figures = (done if quick and done.get('rate_hz') == rate else loop_figures(
+                experiment(folder, domains, 'realtime', layout, rate, lap)))
             sweep[f'{rate:g}'] = figures.get('on_time_fraction')
         held = [float(r) for r, f in sweep.items() if f is not None and f >= 0.99]
         out[layout] = {'on_time_by_rate': sweep, 'highest_rate_hz': max(held, default=None)}
@@ -147,7 +158,7 @@ def run_rates(quick: bool, folder: Path, domains: Domains, layouts: Sequence[str
 def run_lockstep(quick: bool, folder: Path, domains: Domains,
                  layouts: Sequence[str] = LAYOUTS) -> dict[str, Any]:
     """Section 5, per layout, and 'composed_recorded': composed with the default bag."""
-    lap = 2.0 if quick else 8.0
+    lap = QUICK_LAP if quick else 8.0
     out = {}
     for layout in (*layouts, 'composed_recorded'):
         recorded = layout == 'composed_recorded'

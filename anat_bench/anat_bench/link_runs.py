@@ -14,7 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from anat_bench.graph_runs import QUICK_LOOP_RATE, Domains, experiment, loop_figures, stop_process
+from anat_bench.graph_runs import (
+    QUICK_LAP,
+    QUICK_LOOP_RATE,
+    Domains,
+    experiment,
+    loop_figures,
+    stop_process,
+)
 from anat_description.errors import AnatError
 from anat_hw_bridge.firmware_sim import firmware_dir, harness_figures, hub_parts, hub_profile
 
@@ -92,7 +99,7 @@ def run_serial(quick: bool, folder: Path, domains: Domains) -> dict[str, Any]:
     and the emulator (ideal chain) in real time at 500 and 1000 Hz (the quick variant: at
     QUICK_LOOP_RATE alone, a rate a loaded machine holds).
     """
-    lap = 2.0 if quick else 8.0
+    lap = QUICK_LAP if quick else 8.0
     rates = (QUICK_LOOP_RATE,) if quick else (500.0, 1000.0)
     loops = {f'{rate:g}': loop_figures(experiment(
         folder, domains, 'realtime', 'composed', rate, lap, '--plant', 'emulator',
@@ -165,7 +172,7 @@ def firmware_run(folder: Path, mode: str, seconds: float) -> dict[str, Any]:
 
 def run_firmware(quick: bool, folder: Path) -> dict[str, Any]:
     """Section 7: the firmware under simavr, lockstep and real time, a host streaming."""
-    seconds = 1.0 if quick else 10.0
+    seconds = 0.5 if quick else 10.0
     return {mode: firmware_run(folder, mode, seconds) for mode in ('lockstep', 'realtime')}
 
 
@@ -173,7 +180,7 @@ def link_runs(quick: bool, folder: Path) -> list[dict[str, Any]]:
     """The link at each of SERIAL_RUNS, medians over repeats."""
     out = []
     for baud, period in SERIAL_RUNS:
-        runs = [serial_run(folder, baud, period, 1.0 if quick else 3.0)
+        runs = [serial_run(folder, baud, period, 0.5 if quick else 3.0)
                 for _ in range(1 if quick else 3)]
         good = [r for r in runs if 'error' not in r]
         if not good:

@@ -52,7 +52,7 @@ def test_quick_benchmark_measures_every_section(tmp_path):
                     'command_latency_p99_ms', 'max_joint_error_rad'), loop
     assert loop['ticks_recorded'] > 0 and loop['rate_hz'] == 250.0
     sweep = results['rates']['composed']['on_time_by_rate']
-    assert all(f is not None and math.isfinite(f) for f in sweep.values()), sweep
+    assert sweep == {'250': loop['on_time_fraction']}, sweep  # quick: the loop's own run
     for lock in results['lockstep'].values():  # the loop alone, and with its bag
         assert measured(lock, 'real_time_factor') and lock['ticks'] == lock['expected_ticks'], \
             lock

@@ -81,23 +81,42 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
 
     One worker runs them in turn from the start while the others take the rest, so no
     worker waits for another's real-time test (:func:`machine_share`) but during a
-    starved one.
+    starved one. The starved ones come first, one after another: the machine is taken
+    from the rest of the suite once, at the start, while the other workers run the
+    shortest tests, and it is theirs again for the rest of the run.
     """
-    realtime = [item for item in items if realtime_test(item)]
-    for item in realtime:
+    starved = [item for item in items if starved_test(item)]
+    quiet = [item for item in items if realtime_test(item) and not starved_test(item)]
+    for item in starved + quiet:
         item.add_marker(pytest.mark.xdist_group(REALTIME_GROUP))
-    items[:] = realtime + [item for item in items if not realtime_test(item)]
+    items[:] = starved + quiet + [item for item in items if not realtime_test(item)]
+
+
+#: Where :func:`pytest_runtest_protocol` keeps the test that runs next on this worker.
+NEXT_ITEM = pytest.StashKey[object]()
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> None:
+    """Note the test that runs after ``item`` here, for :func:`machine_share`."""
+    item.stash[NEXT_ITEM] = nextitem
 
 
 @pytest.fixture(autouse=True)
 def machine_share(request: pytest.FixtureRequest) -> Iterator[None]:
     """The test's share of the machine (:func:`machine_shared`)."""
-    with machine_shared(request.node, Path(tempfile.gettempdir())):
+    with machine_shared(request.node, Path(tempfile.gettempdir()),
+                        request.node.stash.get(NEXT_ITEM, None)):
         yield
 
 
+#: Per lock folder, the exclusive hold of the machine of the starved test running here,
+#: kept open for the next one when it follows at once.
+_EXCLUSIVE: dict[Path, ExitStack] = {}
+
+
 @contextmanager
-def machine_shared(item: object, folder: Path) -> Iterator[None]:
+def machine_shared(item: object, folder: Path, next_item: object = None) -> Iterator[None]:
     """One real-time safety test at a time; a starved one has the machine to itself.
 
     Under pytest-xdist tests run side by side. A real-time safety test
@@ -108,19 +127,31 @@ def machine_shared(item: object, folder: Path) -> Iterator[None]:
     it, so its load is its own busy processes, as rule 3 sets it. A test takes its share
     through GATE_LOCK, which a starved test holds closed while it waits and runs:
     ``flock`` favours no waiter, and the tests starting one after another beside it
-    would otherwise keep the machine shared for minutes. The locks are files in
+    would otherwise keep the machine shared for minutes. When ``next_item``, the test
+    that runs next in this process, is starved too, the machine stays held for it: the
+    starved tests wait for the rest of the suite once, not each. The locks are files in
     ``folder`` (the fixture's: the system's temporary folder).
     """
     with ExitStack() as stack:
         if realtime_test(item):
             stack.enter_context(_flocked(folder / REALTIME_LOCK, fcntl.LOCK_EX))
         if starved_test(item):
-            stack.enter_context(_flocked(folder / GATE_LOCK, fcntl.LOCK_EX))
-            stack.enter_context(_flocked(folder / MACHINE_LOCK, fcntl.LOCK_EX))
+            if folder not in _EXCLUSIVE:
+                with ExitStack() as exclusive:
+                    exclusive.enter_context(_flocked(folder / GATE_LOCK, fcntl.LOCK_EX))
+                    exclusive.enter_context(_flocked(folder / MACHINE_LOCK, fcntl.LOCK_EX))
+                    _EXCLUSIVE[folder] = exclusive.pop_all()
+            stack.callback(_release_unless_starved, folder, next_item)
         else:
             with _flocked(folder / GATE_LOCK, fcntl.LOCK_SH):
                 stack.enter_context(_flocked(folder / MACHINE_LOCK, fcntl.LOCK_SH))
         yield
+
+
+def _release_unless_starved(folder: Path, next_item: object) -> None:
+    """Give the machine back after a starved test, unless ``next_item`` is starved too."""
+    if not starved_test(next_item):
+        _EXCLUSIVE.pop(folder).close()
 
 
 @contextmanager

@@ -37,24 +37,27 @@ class Item(SimpleNamespace):
 
 
 def test_real_time_tests_come_first_in_their_group():
-    """The real-time safety tests, quiet or starved, first and in one xdist group."""
+    """The real-time safety tests first and in one xdist group, the starved ones first."""
     items = [Item('lockstep'), Item('quiet', host='quiet'), Item('pure'),
              Item('kills', starved=True), Item('kills_quiet', starved=False)]
     pytest_collection_modifyitems(items)  # type: ignore[arg-type]
-    assert [i.name for i in items] == ['quiet', 'kills', 'kills_quiet', 'lockstep', 'pure']
+    assert [i.name for i in items] == ['kills', 'quiet', 'kills_quiet', 'lockstep', 'pure']
     for item in items:
         groups = [m.args[0] for m in item.markers if m.name == 'xdist_group']
         assert groups == ([REALTIME_GROUP] if realtime_test(item) else []), item.name
-    assert [starved_test(i) for i in items] == [False, True, False, False, False]
+    assert [starved_test(i) for i in items] == [True, False, False, False, False]
 
 
-def _holder(item: Item, folder: Path) -> tuple[threading.Thread, threading.Event,
-                                               threading.Event]:
-    """A thread that takes ``item``'s share, sets ``inside``, and leaves on ``leave``."""
+def _holder(item: Item, folder: Path, next_item: Item | None = None
+            ) -> tuple[threading.Thread, threading.Event, threading.Event]:
+    """A thread that takes ``item``'s share, sets ``inside``, and leaves on ``leave``.
+
+    ``next_item``: the test that runs next in the same process, as pytest says it.
+    """
     inside, leave = threading.Event(), threading.Event()
 
     def hold() -> None:
-        with machine_shared(item, folder):
+        with machine_shared(item, folder, next_item):
             inside.set()
             leave.wait(WAIT_S)
 
@@ -63,17 +66,23 @@ def _holder(item: Item, folder: Path) -> tuple[threading.Thread, threading.Event
     return thread, inside, leave
 
 
+def _closed(gate: Path) -> bool:
+    """Whether someone holds ``gate`` exclusively now (a shared try fails)."""
+    with gate.open('a') as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        return False
+
+
 def _wait_closed(gate: Path) -> None:
     """Wait until someone holds ``gate`` exclusively (a shared try fails)."""
     deadline = time.monotonic() + WAIT_S
     while time.monotonic() < deadline:
-        if gate.exists():
-            with gate.open('a') as lock:
-                try:
-                    fcntl.flock(lock, fcntl.LOCK_SH | fcntl.LOCK_NB)
-                except BlockingIOError:
-                    return
-                fcntl.flock(lock, fcntl.LOCK_UN)
+        if gate.exists() and _closed(gate):
+            return
         time.sleep(0.001)
     raise AssertionError(f'{gate} was not closed within {WAIT_S} s')
 
@@ -117,5 +126,31 @@ def test_real_time_tests_run_one_at_a_time(tmp_path):
     s_leave.set()
     p_leave.set()
     for thread in (first, second, plain):
+        thread.join(WAIT_S)
+        assert not thread.is_alive()
+
+
+def test_starved_tests_in_a_row_keep_the_machine_between_them(tmp_path):
+    """A starved test followed by a starved one keeps the machine; the last gives it back.
+
+    The rest of the suite waits for the machine once for the starved tests in a row, not
+    between each two: a plain test that asks for it meanwhile gets it after the last.
+    """
+    first, f_in, f_leave = _holder(Item('kills', starved=True), tmp_path,
+                                   Item('stall', host='starved'))
+    assert f_in.wait(WAIT_S)
+    plain, p_in, p_leave = _holder(Item('pure'), tmp_path)
+    f_leave.set()
+    first.join(WAIT_S)
+    assert not first.is_alive() and _closed(tmp_path / GATE_LOCK)  # still held
+    assert not p_in.is_set()
+    last, l_in, l_leave = _holder(Item('stall', host='starved'), tmp_path,
+                                  Item('quiet', host='quiet'))
+    assert l_in.wait(WAIT_S)
+    assert not p_in.is_set()
+    l_leave.set()
+    assert p_in.wait(WAIT_S)  # given back after the last of the row
+    p_leave.set()
+    for thread in (last, plain):
         thread.join(WAIT_S)
         assert not thread.is_alive()
