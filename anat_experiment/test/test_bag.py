@@ -11,7 +11,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -33,6 +32,7 @@ from ros_helpers import (
     run,
     started,
     stop,
+    wait_for,
 )
 
 #: One worker runs this module's tests: they share its module fixtures.
@@ -217,7 +217,8 @@ def test_anat_record_picks_up_topics_and_a_signal_leaves_a_complete_bag(tmp_path
         bag = tmp_path / 'bag'
         with started(['-m', 'anat_experiment.record_cli', str(bag), '--namespace', 'robot',
                       '--meta', 'run=test'], domain, tmp_path / 'record.log') as recorder:
-            time.sleep(2.0)
+            wait_for(lambda: 'recording /robot/status' in (tmp_path / 'record.log').read_text(),
+                     30.0, 'the recorder to subscribe to the latched topic')
             publisher.stdin.write('\n')
             publisher.stdin.flush()
             assert publisher.stdout.readline().strip() == 'sent'

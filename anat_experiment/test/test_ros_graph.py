@@ -6,7 +6,6 @@ import json
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 from typing import Any
 
@@ -270,8 +269,7 @@ def test_every_topic_carries_what_it_says(tmp_path):
     box: dict[str, Any] = {}
     watcher = threading.Thread(target=lambda: box.update(seen=probe(
         domain, 'record', '20', str(tmp_path / 'seen.json'))))
-    watcher.start()
-    time.sleep(2.0)  # the probe's participant is up
+    watcher.start()  # the run's motion waits for it (--wait-for-listeners)
     run = experiment(tmp_path / 'run', domain, '--mode', 'lockstep', '--params', str(params),
                      '--laps', '2', '--wait-for-listeners', '1')
     watcher.join()
