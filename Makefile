@@ -14,9 +14,13 @@ help:  ## list the targets
 
 setup: $(VENV)/.installed  ## create .venv and install the pinned requirements and the packages
 
-$(VENV)/.installed: requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
+# tf2_msgs and control_msgs are not on the package index: generated into the venv from
+# third_party/ where they do not import (third_party/README.md).
+$(VENV)/.installed: requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py) third_party/build.py \
+		$(wildcard third_party/*/package.xml)
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(PY) third_party/build.py
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
 		--config-settings editable_mode=compat $(foreach p,$(PACKAGES),-e ./$(p))
 	touch $@
