@@ -115,10 +115,14 @@ def test_package_tests_import_only_the_package_and_its_dependencies(package):
 
 
 def test_the_root_suite_spans_packages():
-    """Root test/ keeps what spans packages: the imports, packaging, specs, the MCU suite."""
+    """Root test/ keeps what spans packages: the imports, packaging, specs, the MCU suite.
+
+    And the interface packages third_party/ generates, which no package of ours owns.
+    """
     names = {p.name for p in (ROOT / 'test').glob('test_*.py')}
     assert names == {'test_core_imports.py', 'test_packaging.py', 'test_params.py',
-                     'test_mcu_conformance.py', 'test_mcu_emulator.py', 'test_firmware.py'}
+                     'test_mcu_conformance.py', 'test_mcu_emulator.py', 'test_firmware.py',
+                     'test_interfaces.py'}
 
 
 def test_description_has_no_middleware_dependency():
