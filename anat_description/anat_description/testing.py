@@ -2,14 +2,15 @@
 
 Registered as the ``pytest11`` entry point ``anat_description``, as launch_testing
 registers its own: any test of the workspace asks for ``anat``, ``anat_full`` or ``rng``
-by name, and every test shares the machine through ``machine_share``. Pure (no rclpy).
+by name, and every test shares the machine (``pytest_runtest_protocol``). Pure (no
+rclpy).
 """
 
 from __future__ import annotations
 
 import fcntl
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
@@ -80,7 +81,7 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """The real-time safety tests first, in one pytest-xdist group (REALTIME_GROUP).
 
     One worker runs them in turn from the start while the others take the rest, so no
-    worker waits for another's real-time test (:func:`machine_share`) but during a
+    worker waits for another's real-time test (:func:`machine_shared`) but during a
     starved one. The starved ones come first, one after another: the machine is taken
     from the rest of the suite once, at the start, while the other workers run the
     shortest tests, and it is theirs again for the rest of the run.
@@ -92,22 +93,18 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     items[:] = starved + quiet + [item for item in items if not realtime_test(item)]
 
 
-#: Where :func:`pytest_runtest_protocol` keeps the test that runs next on this worker.
-NEXT_ITEM = pytest.StashKey[object]()
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None
+                            ) -> Generator[None, object, object]:
+    """The test's share of the machine (:func:`machine_shared`), around all of it.
 
-
-@pytest.hookimpl(tryfirst=True)
-def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> None:
-    """Note the test that runs after ``item`` here, for :func:`machine_share`."""
-    item.stash[NEXT_ITEM] = nextitem
-
-
-@pytest.fixture(autouse=True)
-def machine_share(request: pytest.FixtureRequest) -> Iterator[None]:
-    """The test's share of the machine (:func:`machine_shared`)."""
-    with machine_shared(request.node, Path(tempfile.gettempdir()),
-                        request.node.stash.get(NEXT_ITEM, None)):
-        yield
+    Setup, call and teardown: a module's or a session's fixture (a colcon build, a
+    recorded run) is set up in its first test's setup and torn down in its last's
+    teardown, so it too runs within a share, never beside a starved test. ``nextitem``
+    is the test that runs next in this process.
+    """
+    with machine_shared(item, Path(tempfile.gettempdir()), nextitem):
+        return (yield)
 
 
 #: Per lock folder, the exclusive hold of the machine of the starved test running here,
