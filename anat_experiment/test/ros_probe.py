@@ -13,9 +13,6 @@
                                                   # the counters and efforts around each
     python ros_probe.py answer EFFORTS_JSON N     # answer each joint_states with EFFORTS
                                                   # (a stand-in controller); says when N
-    python ros_probe.py default SECONDS OUT.json  # the loop's topics with the default
-                                                  # profile only: the stamps received, and
-                                                  # every endpoint's reliability
 
 Every topic is subscribed with rclpy's default profile (reliable, volatile, depth 10),
 as ``ros2 topic echo`` does, except workspace_path, which is latched: there the probe
@@ -114,45 +111,6 @@ def record(seconds: float, out: str) -> None:
     messages = {name: [message_to_dict(m) for m in kept] for name, kept in got.items()}
     with open(out, 'w', encoding='utf-8') as f:
         json.dump({'messages': messages, 'types': types}, f)
-    node.destroy_node()
-
-
-def default_qos(seconds: float, out: str) -> None:
-    """Subscribe as most nodes do, ``create_subscription(type, topic, cb, 10)``, and count.
-
-    joint_states, effort_command and workspace_reference with the default profile
-    (reliable, volatile, depth 10); the stamps of every message received, until the
-    graph's publishers are gone after some came (or ``seconds``); and the reliability of
-    every publisher and subscription of the loop's topics, by node.
-    """
-    node = Node('anat_test_default_qos')
-    topics = {'joint_states': JointState, 'effort_command': JointState,
-              'workspace_reference': MultiDOFJointTrajectory}
-    stamps: dict[str, list[int]] = {name: [] for name in topics}
-
-    def keeper(name: str):
-        def callback(msg: Any) -> None:
-            stamps[name].append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-        return callback
-
-    for name, msg_type in topics.items():
-        node.create_subscription(msg_type, name, keeper(name), 10)
-    endpoints: dict[str, dict[str, str]] = {}
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
-        for name in ('joint_states', 'effort_command'):
-            infos = [*node.get_publishers_info_by_topic(name),
-                     *node.get_subscriptions_info_by_topic(name)]
-            for info in infos:
-                if info.node_name not in ('_NODE_NAME_UNKNOWN_', node.get_name()):
-                    kind = 'publisher' if info.endpoint_type.name == 'PUBLISHER' else 'reader'
-                    endpoints.setdefault(name, {})[f'{info.node_name} {kind}'] = (
-                        info.qos_profile.reliability.name)
-        if stamps['joint_states'] and node.count_publishers('joint_states') == 0:
-            break  # the graph is gone
-    with open(out, 'w', encoding='utf-8') as f:
-        json.dump({'stamps': stamps, 'endpoints': endpoints}, f)
     node.destroy_node()
 
 
@@ -676,8 +634,6 @@ def main() -> None:
             battery(sys.argv[2])
         elif command == 'answer':
             answer(sys.argv[2], int(sys.argv[3]))
-        elif command == 'default':
-            default_qos(float(sys.argv[2]), sys.argv[3])
         else:
             raise SystemExit(f'unknown command {command!r}')
     finally:

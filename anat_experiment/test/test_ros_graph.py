@@ -253,45 +253,6 @@ def test_two_robots_in_two_namespaces_do_not_cross_talk(tmp_path):
             assert publishers and all(p.startswith(f'/{ns}|') for p in publishers), topics
 
 
-#: [Hz] The least rate a default-QoS subscriber of joint_states gets in real time.
-DEFAULT_QOS_RATE_HZ = 100.0
-
-
-def test_a_default_qos_subscriber_gets_joint_states_and_the_loop_reads_best_effort(tmp_path):
-    """A node in another process subscribing as most do (reliable, depth 10) gets the state.
-
-    The real-time run at 1 kHz: the probe's default-QoS subscriptions of joint_states
-    and effort_command are matched and receive at least DEFAULT_QOS_RATE_HZ over the
-    stamps they span, every stamp once and in order; the loop's publishers are reliable,
-    and its own subscriptions of them (controller, IK, plant) stay best effort.
-    """
-    domain = new_domain_id()
-    params = short_lap(tmp_path, 'default_qos', 2.0, start_delay=1.0)
-    box: dict[str, Any] = {}
-    watcher = threading.Thread(target=lambda: box.update(seen=probe(
-        domain, 'default', '60', str(tmp_path / 'seen.json'), timeout=90.0)))
-    watcher.start()  # the run's motion waits for its subscriptions (--wait-for-listeners)
-    run = experiment(tmp_path / 'run', domain, '--mode', 'realtime', '--rate', '1000',
-                     '--params', str(params), '--laps', '1', '--no-bag',
-                     '--wait-for-listeners', '1')
-    watcher.join()
-    assert run[0].returncode == 0, run[0].stderr
-    assert box['seen'].returncode == 0, box['seen'].stderr
-    data = json.loads((tmp_path / 'seen.json').read_text())
-    for topic in ('joint_states', 'effort_command'):
-        stamps = np.asarray(data['stamps'][topic], dtype=np.int64)
-        assert len(stamps) >= DEFAULT_QOS_RATE_HZ, (topic, len(stamps))
-        assert (np.diff(stamps) > 0).all(), topic  # each once, in order
-        rate = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) * 1e-9)
-        assert rate >= DEFAULT_QOS_RATE_HZ, (topic, rate)
-    endpoints = data['endpoints']
-    assert endpoints['joint_states']['anat_mock_plant publisher'] == 'RELIABLE'
-    assert endpoints['effort_command']['anat_controller publisher'] == 'RELIABLE'
-    for node in ('anat_controller', 'anat_ik'):
-        assert endpoints['joint_states'][f'{node} reader'] == 'BEST_EFFORT', endpoints
-    assert endpoints['effort_command']['anat_mock_plant reader'] == 'BEST_EFFORT', endpoints
-
-
 def test_every_topic_carries_what_it_says(tmp_path):
     """A separate subscriber sees each topic with its type, names, stamps and content.
 

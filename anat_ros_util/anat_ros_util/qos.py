@@ -1,9 +1,7 @@
 """QoS, one named decision per kind of topic.
 
-Every publisher is RELIABLE, so that a subscriber with rclpy's default profile (reliable,
-volatile, depth 10), a default ``ros2 topic echo`` and ``ros2 bag record`` are matched
-and lockstep runs lose nothing. The loop's own subscriptions of its state and command
-are BEST_EFFORT (STATE_QOS): a reliable writer serves a best-effort reader as it is.
+All are RELIABLE but the loop's state and command (STATE_QOS), so that a default
+``ros2 topic echo`` and ``ros2 bag record`` see them and lockstep runs lose nothing.
 """
 
 from __future__ import annotations
@@ -26,12 +24,13 @@ def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
     return keep_last_qos(depth, latched=latched)
 
 
-#: The loop's subscriptions of its high-rate state and commands (joint_states,
-#: effort_command): only the newest sample matters to the loop, so they are
-#: BEST_EFFORT, as sensor data is: a lost sample is skipped, where a reliable reader
-#: would hold every later one back until the loss is repaired (seconds after a datagram
-#: is dropped on a loaded machine, so that stale states arrive late and in a burst).
-#: Lockstep recovers a lost one: the plant republishes its step while it waits.
+#: High-rate state and commands (joint_states, effort_command): only the newest sample
+#: matters to the loop, so they are BEST_EFFORT, as sensor data is: a lost sample is
+#: skipped, where a reliable stream would hold every later one back until the loss is
+#: repaired (seconds after a datagram is dropped on a loaded machine, so that stale
+#: states arrive late and in a burst). Lockstep recovers a lost one: the plant
+#: republishes its step while it waits. ``ros2 topic echo`` and ``ros2 bag record``
+#: adapt to a best-effort publisher.
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE)
@@ -42,17 +41,11 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 #: lockstep run holds every tick. The loop's own subscriptions stay STATE_QOS: a reliable
 #: writer serves best-effort readers as they are.
 LOCKSTEP_STATE_QOS = reliable_qos(1000)
-#: The same publishers in real time: RELIABLE, keep-last 10, volatile, so that a
-#: subscriber with the default profile (a user's node, ``ros2 topic echo``) is matched
-#: and gets the stream. The loop's best-effort readers get each sample once, never a
-#: repair, so their freshness is as before; a reliable reader gets its own repairs, and
-#: one that falls behind loses the oldest samples (keep-last: the writer never waits).
-REALTIME_STATE_QOS = reliable_qos(10)
 
 
 def state_qos(mode: str) -> QoSProfile:
     """The publishers' profile of a state or command stream in ``mode``."""
-    return LOCKSTEP_STATE_QOS if mode == 'lockstep' else REALTIME_STATE_QOS
+    return LOCKSTEP_STATE_QOS if mode == 'lockstep' else STATE_QOS
 #: Reference streams (workspace_reference, joint_reference): batches of future points,
 #: kept for late joiners (TRANSIENT_LOCAL, the last 1000 batches, about 10 s at the
 #: trajectory's 100 messages per second): a receiver that starts after the sender, or
