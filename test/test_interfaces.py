@@ -14,6 +14,7 @@ import json
 import os
 import re
 import sys
+from functools import cache
 from pathlib import Path
 
 import pytest
@@ -37,8 +38,12 @@ def generated_hashes(package: str, kind: str, name: str) -> dict[str, str]:
             for entry in json.loads(path.read_text(encoding='utf-8'))['type_hashes']}
 
 
+@cache
 def control_msgs_typestore():
-    """The Jazzy type store with the upstream control_msgs messages and FollowJointTrajectory."""
+    """The Jazzy type store with the upstream control_msgs messages and FollowJointTrajectory.
+
+    Built once for the module's cases (read only by them).
+    """
     store = get_typestore(Stores.ROS2_JAZZY)
     types = {}
     for path in sorted((CONTROL_MSGS / 'msg').glob('*.msg')):
