@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 PACKAGES := anat_description anat_ros_util anat_trajectory anat_hw_bridge anat_control \
-	anat_bringup anat_experiment anat_bench
+	anat_viz anat_bringup anat_experiment anat_bench
 OUT ?= out
 
 .PHONY: help setup run offline test test-starved lint bench urdf params docs clean toolchain \

@@ -12,6 +12,7 @@
   <exec_depend>anat_trajectory</exec_depend>
   <exec_depend>anat_control</exec_depend>
   <exec_depend>anat_hw_bridge</exec_depend>
+  <exec_depend>anat_viz</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>launch</exec_depend>

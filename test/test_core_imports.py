@@ -22,12 +22,13 @@ ALLOWED = {
     'anat_trajectory': {'anat_description', 'anat_ros_util'},
     'anat_control': {'anat_description', 'anat_ros_util'},
     'anat_hw_bridge': {'anat_description', 'anat_ros_util'},
+    'anat_viz': {'anat_description', 'anat_ros_util'},
     'anat_bringup': {'anat_description', 'anat_ros_util', 'anat_trajectory', 'anat_control',
-                     'anat_hw_bridge'},
+                     'anat_hw_bridge', 'anat_viz'},
     'anat_experiment': {'anat_description', 'anat_ros_util', 'anat_trajectory',
-                        'anat_control', 'anat_hw_bridge', 'anat_bringup'},
+                        'anat_control', 'anat_hw_bridge', 'anat_viz', 'anat_bringup'},
     'anat_bench': {'anat_description', 'anat_ros_util', 'anat_trajectory', 'anat_control',
-                   'anat_hw_bridge', 'anat_bringup', 'anat_experiment'},
+                   'anat_hw_bridge', 'anat_viz', 'anat_bringup', 'anat_experiment'},
 }
 #: The toolbox's rclpy adapters; every other module outside nodes and CLIs is pure.
 ROS_TOOLBOX = {'qos.py', 'node_params.py', 'diagnostics.py', 'node_main.py', 'executors.py'}

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: Commands of the system that are another Python, left off the clean PATH.
 OTHER_PYTHONS = ('python', 'pip', 'pydoc', '2to3', 'idle', 'pyvenv')
 PACKAGES = ('anat_description', 'anat_ros_util', 'anat_trajectory', 'anat_control',
-            'anat_hw_bridge', 'anat_bringup', 'anat_experiment', 'anat_bench')
+            'anat_hw_bridge', 'anat_viz', 'anat_bringup', 'anat_experiment', 'anat_bench')
 
 
 def console_scripts(package: str) -> list[str]:
@@ -153,9 +153,11 @@ def test_launch_and_configs_installed_to_share(colcon_install):
     share = colcon_install / 'anat_bringup/share/anat_bringup'
     assert (share / 'launch/anat_experiment.launch.py').is_file()
     assert (share / 'config/mismatch_and_sensors.yaml').is_file()
+    assert (share / 'config/anat.rviz').is_file()
     for package, node in (('anat_control', 'anat_controller'), ('anat_control', 'anat_ik'),
                           ('anat_hw_bridge', 'anat_mock_plant'),
-                          ('anat_trajectory', 'anat_rectangle_trajectory')):
+                          ('anat_trajectory', 'anat_rectangle_trajectory'),
+                          ('anat_viz', 'anat_state_publisher')):
         assert (colcon_install / package / 'share' / package / 'config' /
                 f'{node}.yaml').is_file()
 

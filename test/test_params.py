@@ -7,8 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from anat_bringup.graph import NODES
-from anat_bringup.param_docs import config_files, readme_text
+from anat_bringup.param_docs import DOCUMENTED, config_files, readme_text
 from anat_control.controller_params import CONTROLLER_SPEC
 from anat_control.ik_params import IK_SPEC
 from anat_description.errors import ConfigError
@@ -54,12 +53,12 @@ def test_readme_parameter_tables_are_the_specs():
     """The README's parameter tables are exactly what the specs produce (make params)."""
     readme = (ROOT / 'README.md').read_text(encoding='utf-8')
     assert readme == readme_text(readme)
-    for node in NODES:
+    for node in DOCUMENTED:
         for spec in node.spec.params:
             assert f'| `{spec.name}` |' in readme
 
 
-@pytest.mark.parametrize('node', NODES, ids=lambda n: n.name)
+@pytest.mark.parametrize('node', DOCUMENTED, ids=lambda n: n.name)
 def test_shipped_config_loads_back_to_the_defaults(node):
     """The YAML parses back (as rcl would read it) to every parameter at its default."""
     path = ROOT / node.package / 'config' / f'{node.name}.yaml'

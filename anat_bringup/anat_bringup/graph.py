@@ -11,7 +11,7 @@ offline loop.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,6 +28,8 @@ from anat_ros_util.param_files import node_parameters, read_parameter_file
 from anat_ros_util.params import NodeSpec
 from anat_trajectory.rectangle import Rectangle
 from anat_trajectory.trajectory_params import TRAJECTORY_SPEC
+from anat_viz.markers_params import MARKERS_SPEC
+from anat_viz.state_publisher_params import STATE_PUBLISHER_SPEC
 
 #: 'lockstep': the plant owns the simulation time (/clock); 'realtime': the wall clock.
 MODES = ('lockstep', 'realtime')
@@ -72,8 +74,20 @@ SERIAL_BRIDGE = GraphNode('anat_serial_bridge', 'anat_hw_bridge', 'anat_serial_b
                           'anat_hw_bridge.serial_bridge_node', 'SerialBridgeNode',
                           SERIAL_BRIDGE_SPEC)
 BRIDGE = SERIAL_BRIDGE.name
+#: The robot in the ROS world, beside the loop: robot_description, /tf and /tf_static
+#: from joint_states, as robot_state_publisher publishes them (``state_publisher``).
+STATE_PUBLISHER_NODE = GraphNode('anat_state_publisher', 'anat_viz', 'anat_state_publisher',
+                                 'anat_viz.state_publisher_node', 'StatePublisherNode',
+                                 STATE_PUBLISHER_SPEC)
+STATE_PUBLISHER = STATE_PUBLISHER_NODE.name
+#: The planned path and the measured tool trace as markers (``workspace_markers``).
+MARKERS_NODE = GraphNode('anat_markers', 'anat_viz', 'anat_markers', 'anat_viz.markers_node',
+                         'MarkersNode', MARKERS_SPEC)
+MARKERS = MARKERS_NODE.name
+#: The process of the robot as the ROS world sees it, beside the loop (composed layout).
+VIZ_PROCESS = 'anat_viz'
 #: Every node the graph can hold: a robot is the mock plant or the bridge.
-ALL_NODES: tuple[GraphNode, ...] = (*NODES, SERIAL_BRIDGE)
+ALL_NODES: tuple[GraphNode, ...] = (*NODES, SERIAL_BRIDGE, STATE_PUBLISHER_NODE, MARKERS_NODE)
 #: What drives the robot side of the loop (``--plant``): the mock plant, the bridge in
 #: front of the emulated microcontroller, the bridge in front of the C firmware under
 #: simavr, or (any other value) the bridge on that port.
@@ -106,6 +120,11 @@ class ProcessGroup:
         """Whether the process runs the 1 kHz loop (the plant or the controller)."""
         return any(node.name in (PLANT, BRIDGE, CONTROLLER) for node in self.nodes)
 
+    @property
+    def runs_reference(self) -> bool:
+        """Whether the process runs the reference pipeline (the IK or the trajectory)."""
+        return any(node.name in (IK, TRAJECTORY) for node in self.nodes)
+
     def options(self, executor: str, loop_priority: int = 0, loop_cpus: str = '',
                 other_cpus: str = '') -> list[str]:
         """The process options: the executor; the loop's SCHED_FIFO priority and CPUs.
@@ -128,20 +147,28 @@ class ProcessGroup:
         return self.nodes[0].module, []
 
 
-def process_groups(layout: str, plant: str = 'mock') -> tuple[ProcessGroup, ...]:
+def process_groups(layout: str, plant: str = 'mock', viz: Sequence[GraphNode] = ()
+                   ) -> tuple[ProcessGroup, ...]:
     """The processes of ``layout``, in start order (see :data:`LAYOUTS`).
 
     With the bridge (``plant`` not 'mock') the bridge takes the mock plant's place: in
     the composed layout it shares the loop's process with the controller, as a
-    ros2_control hardware interface does.
+    ros2_control hardware interface does. The ``viz`` nodes (the state publisher, the
+    markers: :attr:`GraphPlan.viz_nodes`) come last; composed, in a process of their own
+    (:data:`VIZ_PROCESS`), so that the state publisher's 1 kHz subscription of
+    joint_states stays off the reference pipeline's.
     """
     check_layout(layout)
     nodes = graph_nodes(plant)
+    world = tuple(viz)
     if layout == 'processes':
-        return tuple(ProcessGroup(n.name, (n,)) for n in nodes)
+        return tuple(ProcessGroup(n.name, (n,)) for n in (*nodes, *world))
     if layout == 'one_process':
-        return (ProcessGroup(GRAPH_EXECUTABLE, nodes),)
-    return (ProcessGroup('anat_loop', nodes[:2]), ProcessGroup('anat_reference', nodes[2:]))
+        return (ProcessGroup(GRAPH_EXECUTABLE, (*nodes, *world)),)
+    groups = (ProcessGroup('anat_loop', nodes[:2]), ProcessGroup('anat_reference', nodes[2:]))
+    if len(world) > 1:
+        return (*groups, ProcessGroup(VIZ_PROCESS, world))
+    return (*groups, *(ProcessGroup(n.name, (n,)) for n in world))
 
 
 @dataclass(frozen=True)
@@ -164,11 +191,17 @@ class GraphPlan:
     motion_s: float = 0.0
     q_start: tuple[float, ...] = ()
     plant: str = 'mock'  # see PLANTS
+    state_publisher: bool = True  # whether the graph runs anat_state_publisher
 
     @property
     def robot(self) -> str:
         """The node on the robot side of the loop: the mock plant or the bridge."""
         return PLANT if self.plant == 'mock' else BRIDGE
+
+    @property
+    def viz_nodes(self) -> tuple[GraphNode, ...]:
+        """The nodes beside the loop: the state publisher (if run), the markers."""
+        return ((STATE_PUBLISHER_NODE,) if self.state_publisher else ()) + (MARKERS_NODE,)
 
     @property
     def joints(self) -> tuple[str, ...]:
@@ -206,8 +239,8 @@ class GraphPlan:
 
     def launch_entries(self, shipped_config: Callable[[str, str], str], *,
                        layout: str = 'processes', executor: str = 'events',
-                       loop_priority: int = 0, generated_file: str | None = None
-                       ) -> list[dict[str, Any]]:
+                       loop_priority: int = 0, generated_file: str | None = None,
+                       robot_state_publisher: bool = False) -> list[dict[str, Any]]:
         """Keyword arguments of the ``launch_ros.actions.Node`` actions of ``layout``.
 
         One entry per process of :func:`process_groups`, in start order.
@@ -216,10 +249,15 @@ class GraphPlan:
         several nodes is an ``anat_graph`` entry; it needs the graph's settings as a
         file, ``generated_file`` (:meth:`parameter_file` written out), since they differ
         per node. The processes of the loop ask for SCHED_FIFO ``loop_priority`` (0: no).
+        With ``robot_state_publisher``, the graph's state publisher is ROS's own
+        (``robot_state_publisher``, last), with the same parameters and so the same
+        topics and frames.
         """
         user = [str(self.params_file)] if self.params_file is not None else []
         entries = []
-        for group in process_groups(layout, self.plant):
+        viz = [n for n in self.viz_nodes
+               if not (robot_state_publisher and n is STATE_PUBLISHER_NODE)]
+        for group in process_groups(layout, self.plant, viz):
             options = group.options(executor, loop_priority)
             if not group.composed:
                 node = group.nodes[0]
@@ -239,6 +277,19 @@ class GraphPlan:
                             'namespace': self.namespace,
                             'arguments': [*group.command()[1], *options],
                             'parameters': [*shipped, *user, generated_file],
+                            'remappings': self.remappings()})
+        if self.state_publisher and robot_state_publisher:
+            values = self.values[STATE_PUBLISHER]
+            config = STATE_PUBLISHER_SPEC.build(values)  # the URDF text, '' resolved
+            entries.append({'package': 'robot_state_publisher',
+                            'executable': 'robot_state_publisher',
+                            'name': 'robot_state_publisher', 'namespace': self.namespace,
+                            'parameters': [{
+                                'robot_description': config.robot_description,
+                                'publish_frequency': config.publish_frequency,
+                                'ignore_timestamp': config.ignore_timestamp,
+                                'frame_prefix': config.frame_prefix,
+                                'use_sim_time': self.mode == 'lockstep'}],
                             'remappings': self.remappings()})
         return entries
 
@@ -262,7 +313,8 @@ def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int |
                namespace: str = '', params_file: str | Path | None = None,
                recorders: int = 0,
                extra: Mapping[str, Mapping[str, Any]] | None = None,
-               plant: str = 'mock', port: str | None = None) -> GraphPlan:
+               plant: str = 'mock', port: str | None = None,
+               state_publisher: bool = True) -> GraphPlan:
     """Validate the choices, read the user's parameters, and solve the start state.
 
     ``rate`` [Hz] and ``laps`` default to the parameter file's (controller rate,
@@ -270,8 +322,10 @@ def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int |
     listeners besides the IK that the trajectory waits for before its timeline starts;
     ``extra`` maps node names to parameters that override the file's (command options).
     ``plant``: 'mock', or the bridge on ``port`` ('emulator', 'firmware': the
-    simulated microcontroller's pty; any other value is the port itself). Raises
-    ConfigError (or UnreachableTarget) with the reason.
+    simulated microcontroller's pty; any other value is the port itself).
+    ``state_publisher``: the graph runs anat_state_publisher, with the URDF the plant
+    loads and, in a namespace, that namespace as its ``frame_prefix`` ('anat1/'), unless
+    the user's file sets one. Raises ConfigError (or UnreachableTarget) with the reason.
     """
     if mode not in MODES:
         raise ConfigError(f'mode {mode!r} must be one of {list(MODES)}')
@@ -304,6 +358,19 @@ def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int |
         overrides[BRIDGE] = {'mode': mode, 'use_sim_time': False,
                              'port': port if port is not None else plant}
     nodes = graph_nodes(plant)
+    if state_publisher:
+        urdf_path = str(MOCK_PLANT_SPEC.resolve(user[PLANT])['urdf_path']
+                        if plant == 'mock' else
+                        SERIAL_BRIDGE_SPEC.resolve(user[BRIDGE])['urdf_path'])
+        world: dict[str, Any] = {'use_sim_time': sim_time}
+        if urdf_path:
+            world['robot_description'] = _read_urdf(urdf_path)
+        if ns and 'frame_prefix' not in user[STATE_PUBLISHER]:
+            world['frame_prefix'] = ns.strip('/') + '/'
+        overrides[STATE_PUBLISHER] = world
+        nodes = (*nodes, STATE_PUBLISHER_NODE)
+    overrides[MARKERS] = {'use_sim_time': sim_time}
+    nodes = (*nodes, MARKERS_NODE)
     values = {node.name: node.spec.resolve({**user[node.name], **overrides[node.name]})
               for node in (*nodes, *NODES[:1])}
     # The start configuration is solved on the plant's model, as the nodes load it.
@@ -324,5 +391,14 @@ def plan_graph(mode: str = 'lockstep', *, rate: float | None = None, laps: int |
     if plant != 'mock':
         del overrides[PLANT]  # not started: the bridge has its place
     return GraphPlan(mode, rate, laps, ns, path, anat, overrides, values,
-                     trajectory.rectangle.t_start + rectangle.duration, q_start, plant)
+                     trajectory.rectangle.t_start + rectangle.duration, q_start, plant,
+                     state_publisher)
+
+
+def _read_urdf(path: str) -> str:
+    """The text of the URDF at ``path``; ConfigError when it cannot be read."""
+    try:
+        return Path(path).read_text(encoding='utf-8')
+    except OSError as exc:
+        raise ConfigError(f'urdf_path = {path!r}: {exc.strerror}') from None
 

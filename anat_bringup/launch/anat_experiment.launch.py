@@ -2,15 +2,18 @@
 
     ros2 launch anat_bringup anat_experiment.launch.py mode:=lockstep namespace:=anat1
     ros2 launch anat_bringup anat_experiment.launch.py layout:=processes executor:=single
+    ros2 launch anat_bringup anat_experiment.launch.py state_publisher:=robot_state_publisher
 
 The same graph as ``anat_experiment``, from the same definition
-(:func:`anat_bringup.graph.plan_graph`): the same four nodes, each with its package's
-config/ YAML, then ``params_file`` if given, then the graph's settings, among them the
-solved start configuration of the mock plant (the tool on the rectangle's start corner).
-In lockstep the mock plant publishes /clock and the other nodes use it. ``layout``:
-'composed' (default) runs the plant and the controller in one ``anat_graph`` process and
-the IK and the trajectory in another, 'one_process' all four in one, 'processes' one
-process per node.
+(:func:`anat_bringup.graph.plan_graph`): the same four nodes and the state publisher,
+each with its package's config/ YAML, then ``params_file`` if given, then the graph's
+settings, among them the solved start configuration of the mock plant (the tool on the
+rectangle's start corner). In lockstep the mock plant publishes /clock and the other
+nodes use it. ``layout``: 'composed' (default) runs the plant and the controller in one
+``anat_graph`` process, the IK and the trajectory in another and the state publisher in
+a third, 'one_process' all in one, 'processes' one process per node.
+``state_publisher``: 'anat' (anat_state_publisher, default), 'robot_state_publisher'
+(ROS's own, where installed: the same parameters, topics and frames) or 'none'.
 """
 
 import os
@@ -25,6 +28,10 @@ from launch_ros.actions import Node
 
 from anat_bringup.graph import plan_graph
 
+#: Who publishes robot_description, /tf and /tf_static: this workspace's node, ROS's
+#: own (where robot_state_publisher is installed), or nobody.
+STATE_PUBLISHERS = ('anat', 'robot_state_publisher', 'none')
+
 
 def _shipped_config(package: str, node: str) -> str:
     """The installed config/ YAML of ``node``."""
@@ -34,12 +41,17 @@ def _shipped_config(package: str, node: str) -> str:
 def _nodes(context, *args, **kwargs):
     """The graph's nodes, with the launch arguments resolved."""
     params_file = LaunchConfiguration('params_file').perform(context)
+    state_publisher = LaunchConfiguration('state_publisher').perform(context)
+    if state_publisher not in STATE_PUBLISHERS:
+        raise ValueError(f'state_publisher:={state_publisher} must be one of '
+                         f'{list(STATE_PUBLISHERS)}')
     laps = LaunchConfiguration('laps').perform(context)
     plan = plan_graph(LaunchConfiguration('mode').perform(context),
                       rate=float(LaunchConfiguration('rate').perform(context)),
                       laps=int(laps) if laps else None,
                       namespace=LaunchConfiguration('namespace').perform(context),
-                      params_file=params_file or None)
+                      params_file=params_file or None,
+                      state_publisher=state_publisher != 'none')
     layout = LaunchConfiguration('layout').perform(context)
     generated = None
     if layout != 'processes':  # per-node settings in one process: as a parameters file
@@ -51,7 +63,8 @@ def _nodes(context, *args, **kwargs):
                                       or 0))
     entries = plan.launch_entries(_shipped_config, layout=layout,
                                   executor=LaunchConfiguration('executor').perform(context),
-                                  loop_priority=priority, generated_file=generated)
+                                  loop_priority=priority, generated_file=generated,
+                                  robot_state_publisher=state_publisher == 'robot_state_publisher')
     return [Node(**entry) for entry in entries]
 
 
@@ -73,5 +86,9 @@ def generate_launch_description():
         DeclareLaunchArgument('loop_priority', default_value='50',
                               description='SCHED_FIFO priority of the loop processes in '
                               'real time, 0: none'),
+        DeclareLaunchArgument('state_publisher', default_value='anat',
+                              description="robot_description and tf: 'anat' "
+                              "(anat_state_publisher), 'robot_state_publisher' (ROS's, where "
+                              "installed) or 'none'"),
         OpaqueFunction(function=_nodes),
     ])

@@ -15,13 +15,18 @@ from anat_bringup.graph import (
     CONTROLLER,
     IK,
     LAYOUTS,
+    MARKERS,
+    MARKERS_NODE,
     NODES,
     PLANT,
+    STATE_PUBLISHER,
+    STATE_PUBLISHER_NODE,
     TRAJECTORY,
     plan_graph,
     process_groups,
 )
 from anat_description.errors import ConfigError, UnreachableTarget
+from anat_description.model import default_urdf_path
 from anat_trajectory.rectangle import Rectangle
 
 LAUNCH = Path(__file__).resolve().parents[1] / 'launch' / 'anat_experiment.launch.py'
@@ -133,15 +138,21 @@ def launch_nodes(monkeypatch, arguments: dict) -> list[dict]:
 
 
 def test_launch_file_starts_the_plan_of_anat_experiment(monkeypatch, tmp_path):
-    """The launch file starts the four nodes, the plant at anat_experiment's start state."""
+    """The launch file starts the four nodes and the state publisher, as anat_experiment.
+
+    The plant at anat_experiment's start state; the state publisher with the robot's
+    namespace as its frame_prefix.
+    """
     path = params_file(tmp_path, {'lap_duration': 4.0})
     nodes = launch_nodes(monkeypatch, {'mode': 'lockstep', 'namespace': '/anat1',
                                        'params_file': str(path), 'layout': 'processes',
                                        'executor': 'single', 'loop_priority': '0'})
-    assert [n['name'] for n in nodes] == [n.name for n in NODES]
+    graph_nodes = (*NODES, STATE_PUBLISHER_NODE, MARKERS_NODE)
+    assert [n['name'] for n in nodes] == [n.name for n in graph_nodes]
     assert all(n['arguments'] == ['--executor', 'single'] for n in nodes)
     experiment = plan_graph('lockstep', namespace='/anat1', params_file=path, recorders=1)
-    for launched, node in zip(nodes, NODES, strict=True):
+    assert nodes[-2]['parameters'][2] == {'use_sim_time': True, 'frame_prefix': 'anat1/'}
+    for launched, node in zip(nodes, graph_nodes, strict=True):
         scripts = [ep.name for ep in metadata.distribution(node.package).entry_points
                    if ep.group == 'console_scripts']
         assert launched['executable'] in scripts
@@ -168,11 +179,12 @@ def test_launch_defaults_are_realtime_composed_without_a_file(monkeypatch):
     gets its nodes' shipped configs and the graph's per-node settings as a file keyed
     by node name.
     """
-    loop, reference = launch_nodes(monkeypatch, {})
+    loop, reference, world = launch_nodes(monkeypatch, {})
     scripts = [ep.name for ep in metadata.distribution('anat_bringup').entry_points
                if ep.group == 'console_scripts']
     assert 'anat_graph' in scripts
-    for entry in (loop, reference):
+    assert world['arguments'][:2] == ['--nodes', f'{STATE_PUBLISHER},{MARKERS}']
+    for entry in (loop, reference, world):
         assert entry['package'] == 'anat_bringup' and entry['executable'] == 'anat_graph'
         assert 'name' not in entry and entry['remappings'] == []
     assert loop['arguments'] == ['--nodes', f'{PLANT},{CONTROLLER}', '--executor', 'events',
@@ -188,6 +200,30 @@ def test_launch_defaults_are_realtime_composed_without_a_file(monkeypatch):
         Path(generated).unlink()
     assert settings == plan_graph('realtime').parameter_file()
     assert settings[f'/**/{PLANT}']['ros__parameters']['mode'] == 'realtime'
+
+
+def test_launch_can_start_ros_robot_state_publisher_or_none(monkeypatch):
+    """state_publisher:=robot_state_publisher: ROS's node with the same parameters.
+
+    Its robot_description is the URDF text the graph runs (the shipped one), and its
+    other parameters are anat_state_publisher's, so topics and frames are the same;
+    state_publisher:=none starts no state publisher, and another value is refused.
+    """
+    *graph, markers, real = launch_nodes(
+        monkeypatch, {'state_publisher': 'robot_state_publisher', 'namespace': 'anat2'})
+    assert (markers['package'], markers['executable']) == ('anat_viz', MARKERS)
+    assert all(n['package'] != 'anat_viz' for n in graph)
+    assert (real['package'], real['executable']) == ('robot_state_publisher',
+                                                     'robot_state_publisher')
+    (parameters,) = real['parameters']
+    assert parameters == {'robot_description': default_urdf_path().read_text(encoding='utf-8'),
+                          'publish_frequency': 20.0, 'ignore_timestamp': False,
+                          'frame_prefix': 'anat2/', 'use_sim_time': False}
+    assert real['namespace'] == '/anat2'
+    assert [n['package'] for n in launch_nodes(monkeypatch, {'state_publisher': 'none'})] == [
+        'anat_bringup', 'anat_bringup', 'anat_viz']
+    with pytest.raises(ValueError, match='state_publisher:=rsp must be one of'):
+        launch_nodes(monkeypatch, {'state_publisher': 'rsp'})
 
 
 def test_the_loop_is_real_time_only_in_real_time():
@@ -208,6 +244,14 @@ def test_process_groups_of_each_layout():
     assert loop.options('single', 50) == ['--executor', 'single', '--priority', '50']
     assert reference.options('single', 50) == ['--executor', 'single']  # not the loop
     assert process_groups('processes')[2].command() == ('anat_control.ik_node', [])
+    viz = plan_graph('realtime').viz_nodes
+    assert [n.name for n in viz] == [STATE_PUBLISHER, MARKERS]
+    *_, world = process_groups('composed', viz=viz)
+    assert (world.name, world.nodes) == ('anat_viz', viz) and not world.runs_loop
+    assert [g.name for g in process_groups('processes', viz=viz)][-2:] == [STATE_PUBLISHER,
+                                                                             MARKERS]
+    assert [n.name for n in plan_graph('realtime', state_publisher=False).viz_nodes] == [
+        MARKERS]
 
 
 def test_composed_layout_needs_the_generated_file():

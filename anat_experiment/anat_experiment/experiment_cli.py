@@ -366,7 +366,8 @@ def run(args: argparse.Namespace) -> int:
                       params_file=args.params,
                       recorders=1 + int(bagging) + args.wait_for_listeners,
                       plant=args.plant,
-                      port=str(link) if args.plant in SIMULATED_MCUS else None)
+                      port=str(link) if args.plant in SIMULATED_MCUS else None,
+                      state_publisher=args.state_publisher == 'anat')
     domain, picked = choose_domain_id(args.domain_id, dict(os.environ))
     if picked:
         print(f'anat_experiment: no ROS_DOMAIN_ID set; the run uses the isolated domain '
@@ -409,9 +410,9 @@ def run(args: argparse.Namespace) -> int:
         # once it hears the loop, listens too.
         # Lockstep has no deadline: no real-time priority, no core of its own.
         priority = plan.loop_priority(args.loop_priority)
-        groups = process_groups(args.layout, plan.plant)
+        groups = process_groups(args.layout, plan.plant, plan.viz_nodes)
         if replay is not None:  # the bag's reference replaces the reference pipeline
-            groups = tuple(group for group in groups if group.runs_loop)
+            groups = tuple(group for group in groups if not group.runs_reference)
         if plan.plant == 'emulator':
             failure = _start_emulator(processes, plan, link, args.actuators)
         elif plan.plant == 'firmware':
@@ -664,10 +665,13 @@ def _wait_for_loop(recorder: Recorder, processes: Processes, plan: GraphPlan,
     """
     ns = plan.namespace + '/'
     topics = [ns + 'joint_states', ns + 'effort_command', ns + 'joint_reference']
+    if plan.state_publisher:
+        topics += [ns + 'robot_description', '/tf_static']
     # The bag hears the loop, the references and the records before the motion starts.
     bagged = ([*topics, ns + 'workspace_path', ns + 'tool_position',
                ns + 'anat_controller/tracking_error']
               + ([ns + 'anat_mock_plant/true_joint_states'] if true_state else [])
+              + (['/tf'] if plan.state_publisher else []) + [ns + 'workspace_markers']
               if bagging else [])
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -763,6 +767,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         'reference (its joint_reference and workspace topics, played by '
                         'anat_play on the /clock) instead of the trajectory and the IK; laps '
                         'and rate default to the recorded ones')
+    parser.add_argument('--state-publisher', default='anat', choices=('anat', 'none'),
+                        help="'anat': anat_state_publisher beside the loop publishes "
+                        "robot_description, /tf and /tf_static (as robot_state_publisher); "
+                        "'none': no state publisher (default anat)")
     parser.add_argument('--no-bag', action='store_true',
                         help='do not record the run (default: a rosbag2 bag in OUT/bag, '
                         'and the figures and report.md drawn from it in OUT)')

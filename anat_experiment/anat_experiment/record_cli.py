@@ -40,8 +40,9 @@ from anat_ros_util.qos import keep_last_qos
 #: Each subscription's queue: a whole burst of a latched history (the per-tick records
 #: keep 10000) or a few seconds of a 1 kHz stream while the writer is busy.
 QUEUE_DEPTH = 20000
-#: Topics outside the robot's namespace that a run's bag holds.
-GLOBAL_TOPICS = ('/diagnostics', '/clock')
+#: Topics outside the robot's namespace that a run's bag holds (tf's topics are global,
+#: as tf2_ros names them; a robot in a namespace has its frame_prefix).
+GLOBAL_TOPICS = ('/diagnostics', '/clock', '/tf', '/tf_static')
 #: How often the graph is looked at for new topics [s].
 DISCOVERY_PERIOD = 0.25
 #: On SIGINT: keep writing until nothing arrived for this long [s] (at most DRAIN_MAX).
@@ -67,7 +68,8 @@ def in_selection(topic: str, namespace: str, topics: Sequence[str],
     """Whether ``topic`` is recorded: one of ``topics`` if given, else the namespace's.
 
     The default is every topic under ``namespace`` ('' or '/': every topic) and the
-    global ones (/diagnostics, /clock); ``exclude`` names topics left out either way.
+    global ones (/diagnostics, /clock, /tf, /tf_static); ``exclude`` names topics left
+    out either way.
     """
     if topic in exclude:
         return False

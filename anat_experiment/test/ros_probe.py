@@ -13,12 +13,16 @@
                                                   # the counters and efforts around each
     python ros_probe.py answer EFFORTS_JSON N     # answer each joint_states with EFFORTS
                                                   # (a stand-in controller); says when N
+    python ros_probe.py default SECONDS OUT.json  # what users read, with the default
+                                                  # profile only: the stamps received, and
+                                                  # joint_states' endpoints' reliability
+    python ros_probe.py late SECONDS OUT.json     # once /tf flows, robot_description and
+                                                  # /tf_static as a late joiner gets them
 
 Every topic is subscribed with rclpy's default profile (reliable, volatile, depth 10),
 as ``ros2 topic echo`` does, except workspace_path, which is latched: there the probe
-asks for TRANSIENT_LOCAL, and the loop's best-effort topics (joint_states,
-effort_command, /clock): there it asks for BEST_EFFORT, as ``ros2 topic echo`` adapts to
-the publisher.
+asks for TRANSIENT_LOCAL, and the real-time best-effort topics (effort_command,
+/clock): there it asks for BEST_EFFORT, as ``ros2 topic echo`` adapts to the publisher.
 The environment (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE) comes from the test.
 """
 
@@ -40,6 +44,8 @@ from rclpy.parameter import Parameter as RclpyParameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from anat_ros_util.discovery import use_discovery_profile
@@ -71,8 +77,8 @@ TOPICS = {
     '/clock': Clock,
 }
 KEEP = 200  # messages kept per topic
-#: The loop's topics are best effort; a reliable reader would match nothing.
-BEST_EFFORT = ('joint_states', 'effort_command', '/clock')
+#: Best-effort topics in real time: a reliable reader would match nothing.
+BEST_EFFORT = ('effort_command', '/clock')
 
 
 def record(seconds: float, out: str) -> None:
@@ -111,6 +117,81 @@ def record(seconds: float, out: str) -> None:
     messages = {name: [message_to_dict(m) for m in kept] for name, kept in got.items()}
     with open(out, 'w', encoding='utf-8') as f:
         json.dump({'messages': messages, 'types': types}, f)
+    node.destroy_node()
+
+
+#: What a user is expected to read, each subscribed as most nodes do:
+#: ``create_subscription(type, topic, callback, 10)`` (reliable, volatile, depth 10).
+USER_TOPICS = {'joint_states': JointState, 'tool_position': PointStamped,
+               'anat_controller/tracking_error': JointState, '/tf': TFMessage,
+               'workspace_reference': MultiDOFJointTrajectory}
+
+
+def default_qos(seconds: float, out: str) -> None:
+    """Subscribe to USER_TOPICS with the default profile and count what arrives.
+
+    effort_command is subscribed too, best effort as it is offered in real time.
+
+    The stamps of every message received (a TFMessage's first transform's), until the
+    graph's joint_states publisher is gone after some came (or ``seconds``); and the
+    reliability of every publisher and subscription of joint_states, by node.
+    """
+    node = Node('anat_test_default_qos')
+    stamps: dict[str, list[int]] = {name: [] for name in USER_TOPICS}
+
+    def keeper(name: str):
+        def callback(msg: Any) -> None:
+            header = msg.transforms[0].header if name == '/tf' else msg.header
+            stamps[name].append(header.stamp.sec * 1_000_000_000 + header.stamp.nanosec)
+        return callback
+
+    for name, msg_type in USER_TOPICS.items():
+        node.create_subscription(msg_type, name, keeper(name), 10)
+    # The drive's command stream, best effort (a listener the run's motion waits for).
+    node.create_subscription(JointState, 'effort_command', lambda _: None,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    endpoints: dict[str, str] = {}
+    deadline = time.monotonic() + seconds
+    look = 0.0
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if time.monotonic() > look:
+            look = time.monotonic() + 0.25
+            for info in [*node.get_publishers_info_by_topic('joint_states'),
+                         *node.get_subscriptions_info_by_topic('joint_states')]:
+                if info.node_name not in ('_NODE_NAME_UNKNOWN_', node.get_name()):
+                    kind = 'publisher' if info.endpoint_type.name == 'PUBLISHER' else 'reader'
+                    endpoints[f'{info.node_name} {kind}'] = info.qos_profile.reliability.name
+            if stamps['joint_states'] and node.count_publishers('joint_states') == 0:
+                break  # the graph is gone
+    with open(out, 'w', encoding='utf-8') as f:
+        json.dump({'stamps': stamps, 'endpoints': endpoints}, f)
+    node.destroy_node()
+
+
+def late_joiner(seconds: float, out: str) -> None:
+    """Once a /tf message came, subscribe to robot_description and /tf_static, latched.
+
+    A /tf message is sent after the description and the fixed joints, so subscribing
+    then is joining late; both are read with the profile a late joiner needs (reliable,
+    transient local), and written out as received.
+    """
+    node = Node('anat_test_late_joiner')
+    tf: list[TFMessage] = []
+    node.create_subscription(TFMessage, '/tf', tf.append, 10)
+    deadline = time.monotonic() + seconds
+    while not tf and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    description: list[String] = []
+    static: list[TFMessage] = []
+    node.create_subscription(String, 'robot_description', description.append, latched)
+    node.create_subscription(TFMessage, '/tf_static', static.append, latched)
+    while not (description and static) and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    with open(out, 'w', encoding='utf-8') as f:
+        json.dump({'tf_before': len(tf), 'robot_description': [d.data for d in description],
+                   'tf_static': [message_to_dict(m) for m in static]}, f)
     node.destroy_node()
 
 
@@ -634,6 +715,10 @@ def main() -> None:
             battery(sys.argv[2])
         elif command == 'answer':
             answer(sys.argv[2], int(sys.argv[3]))
+        elif command == 'default':
+            default_qos(float(sys.argv[2]), sys.argv[3])
+        elif command == 'late':
+            late_joiner(float(sys.argv[2]), sys.argv[3])
         else:
             raise SystemExit(f'unknown command {command!r}')
     finally:

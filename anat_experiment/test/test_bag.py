@@ -17,12 +17,16 @@ from typing import Any, NamedTuple
 import numpy as np
 import pytest
 import yaml
+import yourdfpy
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from anat_bringup.graph import plan_graph
+from anat_description.model import default_urdf_path
 from anat_experiment.bag import BagError, BagReader, BagWriter, QosSpec, typestore
 from anat_experiment.record_cli import clock_ns, in_selection, matching_qos
 from anat_experiment.report import FIGURES, draw_figures, load_run, path_plane
+from anat_trajectory.rectangle import Rectangle
 
 from ros_helpers import (
     experiment,
@@ -156,8 +160,9 @@ def test_the_receive_time_is_read_from_the_clock_messages_bytes():
 
 
 def test_the_default_selection_and_the_qos_rule():
-    """The namespace's topics plus /diagnostics and /clock; QoS matched like rosbag2's."""
+    """The namespace's topics plus /diagnostics, /clock and tf's; QoS matched like rosbag2's."""
     assert in_selection('/robot1/joint_states', 'robot1', ())
+    assert in_selection('/tf', 'robot1', ()) and in_selection('/tf_static', 'robot1', ())
     assert not in_selection('/robot2/joint_states', 'robot1', ())
     assert in_selection('/diagnostics', 'robot1', ()) and in_selection('/clock', '/robot1', ())
     assert in_selection('/anything', '', ()) and in_selection('/anything', '/', ())
@@ -351,6 +356,131 @@ def test_the_experiment_bag_holds_every_message_of_the_lockstep_run(recorded_run
     assert all(list(a.position) == list(b.position) and list(a.effort) == list(b.effort)
                for a, b in zip(ours, theirs, strict=True))
     assert not leftover_processes(str(out))
+
+
+def quaternion_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
+    """The rotation matrix of a unit quaternion (x, y, z, w)."""
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def pose_of(t: Any) -> np.ndarray:
+    """The 4x4 pose of a geometry_msgs/Transform as rosbags decodes it."""
+    out = np.eye(4)
+    r = t.rotation
+    out[:3, :3] = quaternion_matrix(r.x, r.y, r.z, r.w)
+    out[:3, 3] = t.translation.x, t.translation.y, t.translation.z
+    return out
+
+
+def test_the_bag_shows_the_robot_and_tf_gives_the_tool_point(recorded_run):
+    """The bag, read with rosbags' Jazzy type store only, holds what a viewer needs.
+
+    robot_description is the URDF the graph runs, byte for byte (offered latched);
+    /tf_static its fixed joint, latched. At every /tf stamp (20 Hz of state stamps, as
+    robot_state_publisher sends), the tool point chained from /tf and /tf_static along
+    the URDF's tree as yourdfpy reads it (no Pinocchio) equals the controller's
+    tool_position of the same stamp within 1e-9 m.
+    """
+    bag = recorded_run['out'] / 'bag'
+    urdf_text = default_urdf_path().read_bytes()
+    tree = yourdfpy.URDF.load(str(default_urdf_path()), load_meshes=False,
+                              load_collision_meshes=False)
+    parent_of = {j.child: j.parent for j in tree.robot.joints}
+    with BagReader(bag) as reader:
+        qos = {t: reader.offered_qos(t) for t in ('/robot_description', '/tf_static')}
+        described = [m.msg for m in reader.messages(['/robot_description'])]
+        static = [m.msg for m in reader.messages(['/tf_static'])]
+        tf = [m.msg for m in reader.messages(['/tf'])]
+        tool = {m.msg.header.stamp.sec * 1_000_000_000 + m.msg.header.stamp.nanosec:
+                m.msg.point for m in reader.messages(['/tool_position'])}
+    assert [d.data.encode() for d in described] == [urdf_text]
+    assert all(q and all(s.reliable and s.transient_local for s in q) for q in qos.values()), qos
+    fixed = {t.child_frame_id: (t.header.frame_id, pose_of(t.transform))
+             for t in static[0].transforms}
+    assert set(fixed) == {j.child for j in tree.robot.joints if j.type == 'fixed'}
+    assert len(tf) > 20
+    stamps_seen = []
+    for message in tf:
+        (stamp,) = {t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec
+                    for t in message.transforms}
+        stamps_seen.append(stamp)
+        poses = {**fixed, **{t.child_frame_id: (t.header.frame_id, pose_of(t.transform))
+                             for t in message.transforms}}
+        pose, link = np.eye(4), 'tool'
+        while link != tree.base_link:
+            parent, step = poses[link]
+            assert parent == parent_of[link], (link, parent)
+            pose, link = step @ pose, parent
+        p = tool[stamp]
+        assert np.abs(pose[:3, 3] - [p.x, p.y, p.z]).max() < 1e-9, stamp
+    assert all(b - a >= 50_000_000 for a, b in zip(stamps_seen, stamps_seen[1:], strict=False))
+
+
+def test_the_bags_markers_show_the_rectangle_and_the_trace(recorded_run):
+    """workspace_markers, read with rosbags: the planned path has the rectangle's corners.
+
+    Each corner of the run's rectangle lies within 1e-6 m of a point of the last
+    planned_path line; the tool trace's points are tool_position points of the run, and
+    the tool sphere sits on the last of them.
+    """
+    out = recorded_run['out']
+    plan = plan_graph('lockstep', params_file=out.parent / 'short.yaml')
+    corners = Rectangle(plan.config('anat_rectangle_trajectory').rectangle).corners
+    with BagReader(out / 'bag') as reader:
+        arrays = [m.msg for m in reader.messages(['/workspace_markers'])]
+        tool = {(p.x, p.y, p.z) for p in (m.msg.point for m in reader.messages(
+            ['/tool_position']))}
+    markers = {m.ns: m for m in arrays[-1].markers}
+    planned = np.array([(p.x, p.y, p.z) for p in markers['planned_path'].points])
+    assert markers['planned_path'].header.frame_id == 'base_link'
+    for corner in corners:
+        assert np.linalg.norm(planned - corner, axis=1).min() < 1e-6, corner
+    trace = [(p.x, p.y, p.z) for p in markers['tool_trace'].points]
+    assert len(trace) > 10 and set(trace) <= tool
+    position = markers['tool'].pose.position
+    assert (position.x, position.y, position.z) == trace[-1]
+
+
+RVIZ = Path(__file__).resolve().parents[2] / 'anat_bringup' / 'config' / 'anat.rviz'
+
+
+def rviz_topics(tree: Any) -> list[str]:
+    """Every topic an RViz config names (the Value of each '... Topic' mapping)."""
+    if isinstance(tree, list):
+        return [t for item in tree for t in rviz_topics(item)]
+    if not isinstance(tree, dict):
+        return []
+    found = [v['Value'] for k, v in tree.items() if k.endswith('Topic') and isinstance(v, dict)]
+    return found + [t for v in tree.values() for t in rviz_topics(v)]
+
+
+def test_the_rviz_config_names_only_what_the_run_has(recorded_run):
+    """anat_bringup's RViz config: the model, tf, the markers and the tool point.
+
+    It parses; each topic it names is one the run recorded; its fixed frame is a link of
+    the URDF that /tf reaches; the marker namespaces it enables are the markers'.
+    """
+    config = yaml.safe_load(RVIZ.read_text(encoding='utf-8'))
+    manager = config['Visualization Manager']
+    displays = {d['Class']: d for d in manager['Displays']}
+    assert {'rviz_default_plugins/RobotModel', 'rviz_default_plugins/TF',
+            'rviz_default_plugins/MarkerArray',
+            'rviz_default_plugins/PointStamped'} <= set(displays)
+    with BagReader(recorded_run['out'] / 'bag') as reader:
+        recorded = set(reader.topics)
+        frames = {t.child_frame_id for m in reader.messages(['/tf', '/tf_static'])
+                  for t in m.msg.transforms}
+        markers = {m.ns for a in reader.messages(['/workspace_markers']) for m in a.msg.markers}
+    topics = rviz_topics(manager)
+    assert sorted(topics) == ['/robot_description', '/tool_position', '/workspace_markers']
+    assert set(topics) <= recorded, set(topics) - recorded
+    links = {link.name for link in yourdfpy.URDF.load(
+        str(default_urdf_path()), load_meshes=False, load_collision_meshes=False).robot.links}
+    fixed = manager['Global Options']['Fixed Frame']
+    assert fixed in links and links - {fixed} <= frames
+    assert set(displays['rviz_default_plugins/MarkerArray']['Namespaces']) == markers
 
 
 def test_the_report_from_the_bag_equals_metrics_json(recorded_run, tmp_path):

@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from anat_bringup.graph import plan_graph
-from anat_description.model import load_model
+from anat_description.model import default_urdf_path, load_model
 from anat_description.parameters import AnatParameters
 from anat_experiment.simulation import run_offline, simulation_config
 
@@ -203,7 +203,8 @@ def test_realtime_composed_at_1khz_keeps_the_drive_safe(tmp_path, host):
     metrics = realtime_run(tmp_path, new_domain_id(), 1000.0)
     if metrics:
         assert metrics['layout'] == 'composed' and metrics['executor'] == 'events'
-        assert set(metrics['cpu_fraction']) == {'anat_loop', 'anat_reference', 'anat_record'}
+        assert set(metrics['cpu_fraction']) == {'anat_loop', 'anat_reference', 'anat_viz',
+                                                'anat_record'}
 
 
 def test_realtime_processes_layout_at_250hz_keeps_the_drive_safe(tmp_path, host):
@@ -212,7 +213,8 @@ def test_realtime_processes_layout_at_250hz_keeps_the_drive_safe(tmp_path, host)
                            '--executor', 'single', '--loop-priority', '0')
     if metrics:
         assert metrics['layout'] == 'processes' and metrics['loop_priority'] == 0
-        assert len(metrics['cpu_fraction']) == 5  # four nodes and the recorder
+        # four nodes, the state publisher, the markers and the recorder
+        assert len(metrics['cpu_fraction']) == 7
 
 
 def test_two_robots_in_two_namespaces_do_not_cross_talk(tmp_path):
@@ -425,6 +427,59 @@ def check_diagnostics(messages: list[dict]) -> None:
     # Lockstep loops report in simulation time: on the grid, so no overrun.
     assert by_name['/anat_controller']['overruns'] == '0'
     assert float(by_name['/anat_mock_plant']['real_time_factor']) > 0.0
+
+
+#: [Hz] The least rate a default-QoS subscriber of joint_states gets in real time.
+DEFAULT_QOS_RATE_HZ = 100.0
+
+
+def test_the_world_reads_the_real_time_graph_with_default_profiles(tmp_path):
+    """Subscribers in other processes, as most nodes subscribe, see the running robot.
+
+    Real time at 1 kHz. A probe subscribing with rclpy's default profile (reliable,
+    depth 10) is matched on joint_states and receives it at DEFAULT_QOS_RATE_HZ or more
+    over the stamps it spans, every stamp once and in order, and gets tool_position,
+    tracking_error, /tf and the references too; joint_states is published reliable while
+    the loop's own subscriptions of it (controller, IK) stay best effort. A late joiner,
+    subscribing once /tf flows, gets robot_description byte for byte the URDF the graph
+    runs, and /tf_static with the tool's fixed joint.
+    """
+    domain = new_domain_id()
+    params = short_lap(tmp_path, 'world', 2.0, start_delay=1.0)
+    box: dict[str, Any] = {}
+    probes = [threading.Thread(target=lambda kind=kind: box.update({kind: probe(
+        domain, kind, '90', str(tmp_path / f'{kind}.json'), timeout=120.0)}))
+        for kind in ('default', 'late')]
+    for thread in probes:
+        thread.start()  # the run's motion waits for the default probe (--wait-for-listeners)
+    run = experiment(tmp_path / 'run', domain, '--mode', 'realtime', '--rate', '1000',
+                     '--params', str(params), '--laps', '1', '--wait-for-listeners', '1')
+    for thread in probes:
+        thread.join()
+    assert run[0].returncode == 0, run[0].stderr
+    for kind in ('default', 'late'):
+        assert box[kind].returncode == 0, box[kind].stderr
+    seen = json.loads((tmp_path / 'default.json').read_text())
+    stamps = seen['stamps']['joint_states']
+    assert len(stamps) > 1 and stamps == sorted(set(stamps)), stamps[:20]
+    rate = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) * 1e-9)
+    print(f'default-QoS joint_states: {len(stamps)} states at {rate:.0f} Hz')
+    assert rate >= DEFAULT_QOS_RATE_HZ, rate
+    for topic in ('tool_position', 'anat_controller/tracking_error', '/tf',
+                  'workspace_reference'):
+        assert seen['stamps'][topic], f'nothing on {topic} with the default profile'
+    endpoints = seen['endpoints']
+    assert endpoints['anat_mock_plant publisher'] == 'RELIABLE', endpoints
+    assert endpoints['anat_controller reader'] == 'BEST_EFFORT', endpoints
+    assert endpoints['anat_state_publisher reader'] == 'BEST_EFFORT', endpoints
+    late = json.loads((tmp_path / 'late.json').read_text())
+    assert late['tf_before'] > 0
+    assert [d.encode() for d in late['robot_description']] == [
+        default_urdf_path().read_bytes()]
+    (static,) = late['tf_static']
+    assert [(t['header']['frame_id'], t['child_frame_id']) for t in static['transforms']] == [
+        ('link7', 'tool')]
+    assert not leftover_processes(str(tmp_path / 'run'))
 
 
 def test_bad_gain_refused_at_start_up(tmp_path):

@@ -263,7 +263,7 @@ def test_realtime_through_the_emulator_at_500hz(tmp_path, host):
     assert loop['states'] > 0 and loop['crc_errors'] == 0, loop
     assert loop['answered_on_time'] + loop['answered_late'] > 0, loop
     assert set(metrics['cpu_fraction']) == {'anat_mcu_emulator', 'anat_loop', 'anat_reference',
-                                            'anat_record'}
+                                            'anat_viz', 'anat_record'}
 
 
 def test_a_silent_bridge_trips_the_mcu_watchdog_which_holds(tmp_path, host):

@@ -49,7 +49,7 @@ from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
-from anat_ros_util.qos import LOCKSTEP_STATE_QOS, RECORD_QOS, STATE_QOS, state_qos
+from anat_ros_util.qos import LOCKSTEP_STATE_QOS, RECORD_QOS, STATE_QOS, joint_states_qos
 from anat_ros_util.stamps import set_stamp, steady_ns
 from anat_ros_util.throttle import KindThrottle, RecentReport
 
@@ -99,7 +99,7 @@ class MockPlantNode(Node):
         self.true_msg = JointState(name=self.names)
         self.clock_msg = ClockMsg()
         self.state_pub = self.create_publisher(JointState, 'joint_states',
-                                               state_qos(self.config.mode))
+                                               joint_states_qos(self.config.mode))
         self.true_pub = self.create_publisher(JointState, '~/true_joint_states', RECORD_QOS)
         # Lockstep: the true state from the first step on (latched, so a recorder that
         # matches late gets it too). Real time: only to a listener (it costs the loop).

@@ -57,7 +57,7 @@ from anat_ros_util.loop_monitor import LoopMonitor
 from anat_ros_util.model_params import model_from_values
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
-from anat_ros_util.qos import LOCKSTEP_STATE_QOS, STATE_QOS, state_qos
+from anat_ros_util.qos import LOCKSTEP_STATE_QOS, STATE_QOS, joint_states_qos
 from anat_ros_util.stamps import QueueLag, set_stamp, stamp_refusal, steady_ns
 from anat_ros_util.throttle import KindThrottle, RecentReport
 
@@ -86,7 +86,8 @@ class SerialBridgeNode(LifecycleNode):
         self.state_msg = JointState(name=self.names)
         self.clock_msg = ClockMsg()
         self.state_pub = self.create_publisher(
-            JointState, 'joint_states', state_qos('lockstep' if self.lockstep else 'realtime'))
+            JointState, 'joint_states',
+            joint_states_qos('lockstep' if self.lockstep else 'realtime'))
         self.clock_pub = (self.create_publisher(ClockMsg, '/clock', LOCKSTEP_STATE_QOS)
                           if self.lockstep else None)
         self.create_subscription(JointState, 'effort_command', self._on_command, STATE_QOS)

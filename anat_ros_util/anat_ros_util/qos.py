@@ -1,7 +1,9 @@
 """QoS, one named decision per kind of topic.
 
-All are RELIABLE but the loop's state and command (STATE_QOS), so that a default
-``ros2 topic echo`` and ``ros2 bag record`` see them and lockstep runs lose nothing.
+Every publisher is RELIABLE but the real-time effort_command (STATE_QOS), so that a
+subscriber with rclpy's default profile, a default ``ros2 topic echo`` and ``ros2 bag
+record`` see them and lockstep runs lose nothing. The loop's own subscriptions of its
+state and command are BEST_EFFORT (STATE_QOS).
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
     return keep_last_qos(depth, latched=latched)
 
 
-#: High-rate state and commands (joint_states, effort_command): only the newest sample
+#: High-rate state and commands (joint_states, effort_command) as the loop reads them,
+#: and the real-time effort_command as the controller sends it: only the newest sample
 #: matters to the loop, so they are BEST_EFFORT, as sensor data is: a lost sample is
 #: skipped, where a reliable stream would hold every later one back until the loss is
 #: repaired (seconds after a datagram is dropped on a loaded machine, so that stale
@@ -43,9 +46,25 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 LOCKSTEP_STATE_QOS = reliable_qos(1000)
 
 
+#: The robot's joint_states publisher in real time: RELIABLE, KEEP_LAST 1, so that a
+#: subscriber with rclpy's default profile (reliable, volatile, depth 10), as most nodes
+#: and tutorials subscribe, is matched: a best-effort writer matches no reliable reader.
+#: Keep-last 1: the writer never waits for a reader and repairs only the newest state, so
+#: a reliable reader that lost one gets the next, not a backlog. The loop's readers stay
+#: STATE_QOS (a reliable writer serves a best-effort reader as it is, no repair), so
+#: their freshness rules are unchanged; the writer costs the loop's process some CPU
+#: (docs/design.md, "Who reads joint_states").
+REALTIME_JOINT_STATES_QOS = reliable_qos(1)
+
+
 def state_qos(mode: str) -> QoSProfile:
-    """The publishers' profile of a state or command stream in ``mode``."""
+    """The publishers' profile of a command stream (effort_command) in ``mode``."""
     return LOCKSTEP_STATE_QOS if mode == 'lockstep' else STATE_QOS
+
+
+def joint_states_qos(mode: str) -> QoSProfile:
+    """The robot's joint_states publisher profile in ``mode``."""
+    return LOCKSTEP_STATE_QOS if mode == 'lockstep' else REALTIME_JOINT_STATES_QOS
 #: Reference streams (workspace_reference, joint_reference): batches of future points,
 #: kept for late joiners (TRANSIENT_LOCAL, the last 1000 batches, about 10 s at the
 #: trajectory's 100 messages per second): a receiver that starts after the sender, or
@@ -61,6 +80,11 @@ REFERENCE_QOS = reliable_qos(1000, latched=True)
 RECORD_QOS = reliable_qos(10000, latched=True)
 #: Latched data (workspace_path): late joiners such as RViz still get the last message.
 LATCHED_QOS = reliable_qos(1, latched=True)
+#: tf, as tf2_ros' broadcasters offer it: /tf reliable, volatile, depth 100
+#: (DynamicBroadcasterQoS); /tf_static reliable, transient local, depth 1
+#: (StaticBroadcasterQoS), one message holding every fixed transform.
+TF_QOS = reliable_qos(100)
+TF_STATIC_QOS = reliable_qos(1, latched=True)
 #: Commands to a node (emergency_stop): reliable and volatile, so that every reliable
 #: publisher is heard, latched or not.
 EVENT_QOS = reliable_qos(10)

@@ -111,6 +111,13 @@ class Rectangle:
         self._edge_starts = np.concatenate(([0.0], np.cumsum(self.edge_durations)[:-1]))
         self.t_end = config.t_start + config.laps * config.lap_duration
 
+    def corner_times(self) -> np.ndarray:
+        """Times [s] at which the tool is at a corner: every corner of every lap, the end."""
+        cfg = self.config
+        laps = [cfg.t_start + lap * cfg.lap_duration + self._edge_starts
+                for lap in range(cfg.laps)]
+        return np.append(np.concatenate(laps), self.t_end)
+
     @property
     def duration(self) -> float:
         """Time from the start of the motion to its end [s]."""

@@ -155,11 +155,15 @@ class RectangleTrajectoryNode(Node):
         return msg
 
     def _path(self) -> Path:
-        """The whole planned motion; each pose stamped with the time it is reached."""
+        """The whole planned motion; each pose stamped with the time it is reached.
+
+        80 poses a lap and every corner, so that a line through them has the corners.
+        """
         rect, anchor = self.rectangle, self.anchor_ns or 0
         per_lap = 80
-        times = [0.0] + [rect.config.t_start + k * rect.config.lap_duration / per_lap
-                         for k in range(rect.config.laps * per_lap + 1)]
+        times = sorted({0.0, *rect.corner_times().tolist(),
+                        *(rect.config.t_start + k * rect.config.lap_duration / per_lap
+                          for k in range(rect.config.laps * per_lap + 1))})
         path = Path(header=Header(stamp=Time(nanoseconds=anchor).to_msg(), frame_id=self.frame_id))
         for t in times:
             x = rect.sample(t).x

@@ -29,6 +29,16 @@ def test_corners_hit_exactly(start_corner):
             np.testing.assert_allclose(s.x_ddot, 0.0, atol=1e-9)
 
 
+def test_corner_times_are_every_corner_of_every_lap():
+    """corner_times(): 4 a lap, then the end; at each the reference is at a corner."""
+    rect = Rectangle(RectangleConfig(laps=3, t_start=0.5, start_corner=2))
+    times = rect.corner_times()
+    assert len(times) == 13 and times[-1] == rect.t_end
+    np.testing.assert_allclose(times[:4], corner_times(rect)[:4], atol=1e-12)
+    for k, t in enumerate(times):
+        np.testing.assert_allclose(rect.sample(t).x, rect.corners[k % 4], atol=1e-12)
+
+
 def test_corners_form_the_configured_rectangle():
     """The corners lie in the (u, v) plane, with the configured width and height."""
     cfg = RectangleConfig()
