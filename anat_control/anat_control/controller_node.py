@@ -44,6 +44,7 @@ from anat_control.reference_check import KINDS as REFUSAL_KINDS
 from anat_control.reference_check import JointLimits, screen_points
 from anat_control.safe_state import DriveEcho, step_periods
 from anat_control.tick_policy import ControllerTickPolicy, Tick, TickKind
+from anat_control.trajectory_action_node import TrajectoryInterface
 from anat_description.errors import InvalidInput
 from anat_ros_util.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from anat_ros_util.loop_monitor import LoopMonitor
@@ -129,6 +130,10 @@ class ControllerNode(Node):
         # volatile one.
         self.create_subscription(Bool, 'emergency_stop', self._on_estop_topic, EVENT_QOS)
         self.create_service(SetBool, '~/emergency_stop', self._on_estop_service)
+        # joint_trajectory_controller's interface: ~/follow_joint_trajectory and
+        # ~/joint_trajectory, followed by this node's loop.
+        self.trajectory = TrajectoryInterface(self, self.policy, self.anat,
+                                              self.config.tolerances(self.anat.nq))
         if self.config.mode == 'realtime':
             self.create_timer(1.0 / self.config.rate, self._on_timer)
         self.create_timer(1.0, self._diagnose, clock=self.steady)
@@ -195,6 +200,8 @@ class ControllerNode(Node):
         if self.config.mode == 'realtime' and self.echo.foreign(self._applied()):
             self._drive_acts()
         tick = self.policy.on_state(stamp_ns, q, v, now_ns)
+        if tick is None and self.trajectory.on_state():  # a goal waited for this state
+            tick = self.policy.poll()
         if tick is not None:
             self._count_or_command(tick)
 
@@ -209,6 +216,10 @@ class ControllerNode(Node):
                                    f'{self.names}')
         except InvalidInput as exc:
             self._refuse('names', 1, f'joint_reference refused: {exc}')
+            return
+        if not self.trajectory.stream_allowed():
+            self._refuse('goal_active', len(msg.points), 'joint_reference refused: a '
+                         'FollowJointTrajectory goal drives the robot')
             return
         limits = self.limits.get(names)
         if limits is None:
@@ -375,6 +386,7 @@ class ControllerNode(Node):
         tool.point.x, tool.point.y, tool.point.z = self.anat.tool_position(
             self.fk_data, q).tolist()
         self.tool_pub.publish(tool)
+        self.trajectory.on_tick(tick)
         if tick.kind is not self.last_kind:
             self.last_kind = tick.kind
             self._report_change()

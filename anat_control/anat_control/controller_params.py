@@ -8,6 +8,7 @@ from typing import Any
 
 from anat_control.controller_core import PipelineConfig
 from anat_control.hierarchical import HierarchicalConfig
+from anat_control.joint_trajectory import Tolerances
 from anat_control.laws import LAWS
 from anat_control.soft_limits import SoftLimitConfig
 from anat_description.errors import ConfigError
@@ -45,6 +46,12 @@ class ControllerConfig:
     max_state_lag: float = 0.01  # [s] longest wait of a joint_states in the queue answered
     resume_blend: bool = PipelineConfig.resume_blend  # (off: not for hardware)
     step_limit: bool = PipelineConfig.step_limit  # (off: not for hardware)
+    #: FollowJointTrajectory's default tolerances, as joint_trajectory_controller's
+    #: constraints: [m or rad] (0: not checked), [m/s or rad/s], [s] (0: no limit).
+    path_position_tolerance: float = 0.0
+    goal_position_tolerance: float = 0.0
+    stopped_velocity_tolerance: float = 0.01
+    goal_time_tolerance: float = 0.0
 
     def __post_init__(self) -> None:
         """Check the fields; raise ConfigError naming field, value and rule."""
@@ -64,6 +71,15 @@ class ControllerConfig:
         require_positive('stamp_tolerance', self.stamp_tolerance)
         self.pipeline()  # the law's and the stages' own checks (safe_ramp, blend_time, ...)
         require_positive('max_state_lag', self.max_state_lag)
+        for name in ('path_position_tolerance', 'goal_position_tolerance',
+                     'stopped_velocity_tolerance', 'goal_time_tolerance'):
+            require_positive(name, getattr(self, name), allow_zero=True)
+
+    def tolerances(self, n: int) -> Tolerances:
+        """FollowJointTrajectory's default tolerances for ``n`` joints."""
+        return Tolerances.defaults(n, self.path_position_tolerance,
+                                   self.goal_position_tolerance,
+                                   self.stopped_velocity_tolerance, self.goal_time_tolerance)
 
     def for_joints(self, n: int) -> ControllerConfig:
         """Return the config with gains checked against ``n`` active joints."""
@@ -101,7 +117,12 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                             soft_limits=soft_limits,
                             max_state_lag=float(values['max_state_lag']),
                             resume_blend=bool(values['resume_blend']),
-                            step_limit=bool(values['torque_step_limit']))
+                            step_limit=bool(values['torque_step_limit']),
+                            path_position_tolerance=float(values['path_position_tolerance']),
+                            goal_position_tolerance=float(values['goal_position_tolerance']),
+                            stopped_velocity_tolerance=float(
+                                values['stopped_velocity_tolerance']),
+                            goal_time_tolerance=float(values['goal_time_tolerance']))
 
 
 _G = HierarchicalConfig()
@@ -169,6 +190,18 @@ CONTROLLER_SPEC: NodeSpec[ControllerConfig] = NodeSpec(
         ParamSpec('soft_limit_k_velocity', _S.k_velocity, 'k_v of the soft-limit law: '
                   'allowed joint acceleration per velocity beyond the bound [1/s]', 1e-3,
                   1e4, read_only=True),
+        ParamSpec('path_position_tolerance', 0.0, 'FollowJointTrajectory: default path '
+                  'tolerance of every joint [m or rad]; 0 = not checked', 0.0, 10.0,
+                  read_only=True),
+        ParamSpec('goal_position_tolerance', 0.0, 'FollowJointTrajectory: default goal '
+                  'tolerance of every joint [m or rad]; 0 = not checked', 0.0, 10.0,
+                  read_only=True),
+        ParamSpec('stopped_velocity_tolerance', 0.01, 'FollowJointTrajectory: the goal is '
+                  'reached once every joint is slower than this [m/s or rad/s]; 0 = not '
+                  'checked', 0.0, 10.0, read_only=True),
+        ParamSpec('goal_time_tolerance', 0.0, 'FollowJointTrajectory: abort a goal not '
+                  'within its goal tolerance this long after its last point [s]; 0 = no '
+                  'limit', 0.0, 3600.0, read_only=True),
     ),
     build=controller_config,
 )

@@ -131,6 +131,36 @@ class PlanVerdict:
                     str(v) for v in self.violations[1:4]) + ')' if more else ''))
 
 
+def joint_path_violations(lim: PlanLimits, t_axis: np.ndarray, path: np.ndarray
+                          ) -> tuple[list[Violation], dict[str, float]]:
+    """A joint path's first violation per (joint, limit), and the peak use per limit.
+
+    ``path`` is (4, k, n): q, q_dot, q_ddot and the torque along it at ``t_axis`` [s].
+    """
+    first: list[Violation] = []
+    peak = dict.fromkeys(('velocity', 'acceleration', 'effort'), 0.0)
+    for limit, values, bound in (('velocity', path[1], lim.v_max),
+                                 ('acceleration', path[2], lim.a_max),
+                                 ('effort', path[3], lim.effort)):
+        use = np.abs(values) / bound
+        peak[limit] = float(use.max())
+        for i in np.flatnonzero((use > 1.0).any(axis=0)):
+            k = int(np.argmax(use[:, i] > 1.0))
+            value = float(values[k, i])
+            first.append(Violation(lim.names[i], limit, value,
+                                   float(np.sign(value) * bound[i]), float(t_axis[k]),
+                                   lim.units[i]))
+    q = path[0]
+    outside = (q < lim.q_low) | (q > lim.q_high)
+    for i in np.flatnonzero(outside.any(axis=0)):
+        k = int(np.argmax(outside[:, i]))
+        bound = lim.q_low[i] if q[k, i] < lim.q_low[i] else lim.q_high[i]
+        first.append(Violation(lim.names[i], 'position', float(q[k, i]), float(bound),
+                               float(t_axis[k]), lim.units[i]))
+    first.sort(key=lambda v: (v.t, LIMITS.index(v.limit)))
+    return first, peak
+
+
 class PlanChecker:
     """Check a sampled workspace trajectory through the CLIK of ``ik``'s settings."""
 
@@ -175,24 +205,8 @@ class PlanChecker:
             task_error[k] = ref.task_error
         path[3] += friction * path[1]
         t_axis = np.asarray(times, dtype=float)
-        for limit, values, bound in (('velocity', path[1], lim.v_max),
-                                     ('acceleration', path[2], lim.a_max),
-                                     ('effort', path[3], lim.effort)):
-            use = np.abs(values) / bound
-            peak[limit] = float(use.max())
-            for i in np.flatnonzero((use > 1.0).any(axis=0)):
-                k = int(np.argmax(use[:, i] > 1.0))
-                value = float(values[k, i])
-                first.append(Violation(lim.names[i], limit, value,
-                                       float(np.sign(value) * bound[i]), float(t_axis[k]),
-                                       lim.units[i]))
-        q = path[0]
-        outside = (q < lim.q_low) | (q > lim.q_high)
-        for i in np.flatnonzero(outside.any(axis=0)):
-            k = int(np.argmax(outside[:, i]))
-            bound = lim.q_low[i] if q[k, i] < lim.q_low[i] else lim.q_high[i]
-            first.append(Violation(lim.names[i], 'position', float(q[k, i]), float(bound),
-                                   float(t_axis[k]), lim.units[i]))
+        joints, peak = joint_path_violations(lim, t_axis, path)
+        first.extend(joints)
         over = task_error > lim.task_tolerance
         if over.any():
             k = int(np.argmax(over))

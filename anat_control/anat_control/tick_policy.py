@@ -22,18 +22,32 @@ decision is taken in one place, :meth:`ControllerTickPolicy.decide`:
   state) starts a :class:`anat_control.safe_state.ResumeBlend` from the measured state,
   so the commanded reference joins the planned one without a jump;
 - lockstep: every state is answered at its own stamp, as soon as the reference covers
-  that stamp (a pending state waits; a newer state replaces it).
+  that stamp (a pending state waits; a newer state replaces it);
+- a followed trajectory (:meth:`ControllerTickPolicy.follow`: a FollowJointTrajectory
+  goal's spline, or a hold) is the reference instead of the buffer while it is set; it
+  starts through the blend, from the measured state.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+from typing import Protocol
 
 import numpy as np
 
 from anat_control.reference_buffer import ReferenceBuffer, ReferencePoint
 from anat_control.safe_state import ResumeBlend
+
+
+class ReferenceSource(Protocol):
+    """A reference defined at any time from its start (a goal's spline, a hold)."""
+
+    def covers(self, t_ns: int) -> bool:
+        """Whether it has a reference at ``t_ns`` [ns]."""
+
+    def at(self, t_ns: int) -> ReferencePoint:
+        """The reference at ``t_ns`` [ns]."""
 
 
 class TickKind(Enum):
@@ -92,6 +106,7 @@ class ControllerTickPolicy:
         self.slow = False  # the loop runs too late for the gains: hold until in time
         self.blend = blend
         self.hold_q = np.zeros(n)  # [m, rad] where the current hold rests; set on entry
+        self.source: ReferenceSource | None = None  # a followed trajectory, else the buffer
 
     def set_timeouts(self, state_timeout_ns: int, reference_timeout_ns: int) -> None:
         """New freshness limits [ns], from the next decision on."""
@@ -145,9 +160,29 @@ class ControllerTickPolicy:
         """Store a block of reference points (rows); return how many were refused."""
         return self.buffer.extend(times, q, v, a)
 
+    def follow(self, source: ReferenceSource | None) -> None:
+        """Take the reference from ``source`` (None: from the buffer again).
+
+        The next TRACK re-enters through the blend, from the measured state, so that a
+        new goal, a preempting one or a stop joins the robot where it is.
+        """
+        self.source = source
+        self.tracking = False
+
+    def covers(self, t_ns: int) -> bool:
+        """Whether a reference exists at ``t_ns``: the followed one, else the buffer's."""
+        return (self.source.covers(t_ns) if self.source is not None
+                else self.buffer.covers(t_ns))
+
+    def reference_at(self, t_ns: int) -> ReferencePoint | None:
+        """The reference at ``t_ns``: the followed trajectory's, else the buffer's."""
+        if self.source is not None:
+            return self.source.at(t_ns) if self.source.covers(t_ns) else None
+        return self.buffer.at(t_ns)
+
     def poll(self) -> Tick | None:
         """Lockstep: the tick for the pending state if the reference now covers it."""
-        if self.pending_ns is None or not self.buffer.covers(self.pending_ns):
+        if self.pending_ns is None or not self.covers(self.pending_ns):
             return None
         t_ns, self.pending_ns = self.pending_ns, None
         return self.decide(t_ns)
@@ -177,7 +212,7 @@ class ControllerTickPolicy:
             return Tick(TickKind.NO_STATE, int(t_ns))
         stamp_ns, q, v = self.state
         halted = self.estopped or self.slow
-        reference = None if halted else self.buffer.at(t_ns)
+        reference = None if halted else self.reference_at(t_ns)
         if reference is not None:
             self.holding = False
             command = reference
@@ -197,7 +232,7 @@ class ControllerTickPolicy:
             hold = ReferencePoint(int(t_ns), self.hold_q, zero, zero)
             # The plan goes on under an emergency stop or a slow loop (the tracking error
             # says how far the robot is from it); with no reference there is no plan.
-            planned = self.buffer.at(t_ns) if halted else None
+            planned = self.reference_at(t_ns) if halted else None
             reason = ('emergency_stop' if self.estopped
                       else 'slow_loop' if self.slow else 'no_reference')
             tick = Tick(TickKind.HOLD, int(t_ns), stamp_ns, q, v, hold, entered, planned,

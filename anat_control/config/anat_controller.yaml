@@ -54,3 +54,11 @@
     soft_limit_k_position: 20.0
     # k_v of the soft-limit law: allowed joint acceleration per velocity beyond the bound [1/s] (read-only)
     soft_limit_k_velocity: 50.0
+    # FollowJointTrajectory: default path tolerance of every joint [m or rad]; 0 = not checked (read-only)
+    path_position_tolerance: 0.0
+    # FollowJointTrajectory: default goal tolerance of every joint [m or rad]; 0 = not checked (read-only)
+    goal_position_tolerance: 0.0
+    # FollowJointTrajectory: the goal is reached once every joint is slower than this [m/s or rad/s]; 0 = not checked (read-only)
+    stopped_velocity_tolerance: 0.01
+    # FollowJointTrajectory: abort a goal not within its goal tolerance this long after its last point [s]; 0 = no limit (read-only)
+    goal_time_tolerance: 0.0

@@ -255,3 +255,55 @@ def test_reference_block_is_added_at_once():
     assert p.add_references(times, q, np.ones((3, 2)), np.zeros((3, 2))) == 0
     state(p, 7 * MS)
     np.testing.assert_allclose(p.on_timer(7 * MS).reference.q, 0.7)
+
+
+class Constant:
+    """A followed reference that rests at ``q`` from ``start_ns`` on."""
+
+    def __init__(self, start_ns: int, q: float) -> None:
+        """Rest at ``q`` on both joints from ``start_ns``."""
+        self.start_ns, self.q = start_ns, q
+
+    def covers(self, t_ns: int) -> bool:
+        """From the start on."""
+        return t_ns >= self.start_ns
+
+    def at(self, t_ns: int) -> ReferencePoint:
+        """The rest point, stamped ``t_ns``."""
+        return ReferencePoint(t_ns, np.full(2, self.q), np.zeros(2), np.zeros(2))
+
+
+def test_a_followed_trajectory_replaces_the_buffer_until_released():
+    """follow(source): ticks track the source, not the buffer; follow(None) goes back.
+
+    Each switch re-enters through the blend, from the measured state.
+    """
+    blend = ResumeBlend(np.full(2, 100.0), blend_time=0.1)
+    p = ControllerTickPolicy(2, 'realtime', 50 * MS, 50 * MS, blend=blend)
+    p.add_references([0, 100 * MS], np.array([[0.0, 0.0], [1.0, 1.0]]), np.ones((2, 2)),
+                     np.zeros((2, 2)))
+    state(p, 10 * MS, q=0.1)
+    assert p.on_timer(10 * MS).kind is TickKind.TRACK
+    p.follow(Constant(20 * MS, 0.5))
+    state(p, 20 * MS, q=0.2)
+    tick = p.on_timer(20 * MS)
+    np.testing.assert_allclose(tick.reference.q, 0.2)  # the blend starts where it is
+    np.testing.assert_allclose(tick.planned.q, 0.5)
+    state(p, 200 * MS, q=0.5)
+    tick = p.on_timer(200 * MS)  # the buffer ended long ago: the source still tracks
+    assert tick.kind is TickKind.TRACK
+    np.testing.assert_allclose(tick.reference.q, 0.5)
+    p.follow(None)
+    assert p.on_timer(200 * MS).kind is TickKind.HOLD  # back to the (empty) buffer
+    assert p.source is None
+
+
+def test_lockstep_waits_for_the_followed_trajectorys_start():
+    """Lockstep: a pending state is answered once a followed source covers its stamp."""
+    p = policy('lockstep')
+    assert state(p, 5 * MS) is None
+    p.follow(Constant(10 * MS, 0.0))
+    assert p.poll() is None  # it starts after the pending stamp
+    p.follow(Constant(5 * MS, 0.0))
+    tick = p.poll()
+    assert tick is not None and tick.kind is TickKind.TRACK and tick.t_ns == 5 * MS

@@ -18,6 +18,8 @@
                                                   # joint_states' endpoints' reliability
     python ros_probe.py late SECONDS OUT.json     # once /tf flows, robot_description and
                                                   # /tf_static as a late joiner gets them
+    python ros_probe.py fjt PLAN.json OUT.json    # FollowJointTrajectory goals as PLAN
+                                                  # says (cancel, preempt); their results
 
 Every topic is subscribed with rclpy's default profile (reliable, volatile, depth 10),
 as ``ros2 topic echo`` does, except workspace_path, which is latched: there the probe
@@ -192,6 +194,147 @@ def late_joiner(seconds: float, out: str) -> None:
     with open(out, 'w', encoding='utf-8') as f:
         json.dump({'tf_before': len(tf), 'robot_description': [d.data for d in description],
                    'tf_static': [message_to_dict(m) for m in static]}, f)
+    node.destroy_node()
+
+
+def _trajectory_goal(spec: dict[str, Any]) -> Any:
+    """A FollowJointTrajectory goal from its JSON: names, points, tolerances, stamp."""
+    from builtin_interfaces.msg import Duration
+    from control_msgs.action import FollowJointTrajectory
+    from control_msgs.msg import JointTolerance
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    goal = FollowJointTrajectory.Goal()
+    goal.trajectory.joint_names = spec['joint_names']
+    stamp = int(spec.get('stamp_ns', 0))
+    goal.trajectory.header.stamp.sec, goal.trajectory.header.stamp.nanosec = divmod(
+        stamp, 1_000_000_000)
+    for point in spec['points']:
+        sec, nanosec = divmod(int(round(point['t'] * 1e9)), 1_000_000_000)
+        goal.trajectory.points.append(JointTrajectoryPoint(
+            positions=point['positions'], velocities=point.get('velocities', []),
+            accelerations=point.get('accelerations', []),
+            time_from_start=Duration(sec=sec, nanosec=nanosec)))
+    goal.goal_tolerance = [JointTolerance(name=t[0], position=t[1], velocity=t[2])
+                           for t in spec.get('goal_tolerance', [])]
+    goal.path_tolerance = [JointTolerance(name=t[0], position=t[1], velocity=t[2])
+                           for t in spec.get('path_tolerance', [])]
+    sec, nanosec = divmod(int(round(spec.get('goal_time_tolerance', 0.0) * 1e9)),
+                          1_000_000_000)
+    goal.goal_time_tolerance = Duration(sec=sec, nanosec=nanosec)
+    return goal
+
+
+def follow_joint_trajectory(plan_json: str, out: str) -> None:
+    """Send the goals of PLAN (a JSON file) to anat_controller/follow_joint_trajectory.
+
+    PLAN: {"goals": [GOAL, ...], "timeout": s, "linger": s}; each GOAL as
+    :func:`_trajectory_goal` reads it, plus "after_end": sent once the goals before it
+    ended, "after": seconds after the previous goal was accepted, "when_reference": once
+    a joint_reference message came, "cancel_after": seconds after its acceptance, and
+    "topic": published on anat_controller/joint_trajectory instead. Goals go once
+    joint_states flows. The output: per goal, whether it was accepted, its final status
+    and result, the feedback it got (count, first and last stamps, the last error), and
+    the wall-clock times [monotonic s] of its acceptance, cancel and result; and every
+    joint_states received (stamp [ns], arrival [monotonic s], positions, efforts), until
+    "linger" s after the last result.
+    """
+    from action_msgs.msg import GoalStatus
+    from control_msgs.action import FollowJointTrajectory
+    from rclpy.action import ActionClient
+
+    plan = json.loads(open(plan_json, encoding='utf-8').read())
+    node = Node('anat_test_fjt_client')
+    client = ActionClient(node, FollowJointTrajectory, 'anat_controller/follow_joint_trajectory')
+    deadline = time.monotonic() + float(plan.get('timeout', 60.0))
+    while not client.wait_for_server(timeout_sec=0.1):
+        if time.monotonic() > deadline:
+            raise SystemExit('no FollowJointTrajectory server')
+    states: list[tuple[int, float, list[float], list[float]]] = []
+
+    def on_state(msg: JointState) -> None:
+        states.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                       time.monotonic(), list(msg.position), list(msg.effort)))
+    node.create_subscription(JointState, 'joint_states', on_state, 10)
+    references: list[JointTrajectory] = []
+    node.create_subscription(JointTrajectory, 'joint_reference', references.append,
+                             QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    topic_pub = node.create_publisher(JointTrajectory, 'anat_controller/joint_trajectory', 10)
+    # A listener of the loop's command and of the workspace stream too, so that a run
+    # can wait for this client (anat_experiment --wait-for-listeners).
+    node.create_subscription(JointState, 'effort_command', lambda _: None,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    node.create_subscription(MultiDOFJointTrajectory, 'workspace_reference', lambda _: None, 10)
+    while not states:  # the controller has a state to start from once the plant runs
+        if time.monotonic() > deadline:
+            raise SystemExit('no joint_states')
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print('server', flush=True)
+    status_names = {v: k for k, v in vars(GoalStatus).items() if k.startswith('STATUS_')}
+    report: list[dict[str, Any]] = []
+    pending: list[tuple[dict[str, Any], Any, Any]] = []  # (entry, handle, result future)
+
+    def service() -> None:
+        """Spin once; send the cancels that are due; note the results that came."""
+        rclpy.spin_once(node, timeout_sec=0.005)
+        for item in list(pending):
+            entry, handle, result = item
+            if 't_cancel' not in entry and time.monotonic() >= entry['cancel_at']:
+                entry['t_cancel'] = time.monotonic()
+                handle.cancel_goal_async()
+            if result.done():
+                answer = result.result()
+                entry.update(t_result=time.monotonic(),
+                             status=status_names.get(answer.status, str(answer.status)),
+                             error_code=answer.result.error_code,
+                             error_string=answer.result.error_string)
+                pending.remove(item)
+
+    last_accepted = time.monotonic()
+    for spec in plan['goals']:
+        entry: dict[str, Any] = {'feedback': 0, 'first_feedback': None, 'last_feedback': None,
+                                 'last_error': None}
+
+        def on_feedback(msg: Any, entry: dict[str, Any] = entry) -> None:
+            fb = msg.feedback
+            entry['feedback'] += 1
+            entry['first_feedback'] = entry['first_feedback'] or time.monotonic()
+            entry['last_feedback'] = time.monotonic()
+            entry['last_stamp_ns'] = fb.header.stamp.sec * 1_000_000_000 + fb.header.stamp.nanosec
+            entry['last_error'] = list(fb.error.positions)
+            entry['joint_names'] = list(fb.joint_names)
+
+        while pending and spec.get('after_end') and time.monotonic() < deadline:
+            service()
+        while time.monotonic() < last_accepted + float(spec.get('after', 0.0)):
+            service()
+        while spec.get('when_reference') and not references and time.monotonic() < deadline:
+            service()
+        entry['t_sent'] = time.monotonic()
+        if spec.get('topic'):  # ~/joint_trajectory: no goal, no result
+            topic_pub.publish(_trajectory_goal(spec).trajectory)
+            entry['accepted'] = False
+            report.append(entry)
+            continue
+        future = client.send_goal_async(_trajectory_goal(spec), feedback_callback=on_feedback)
+        while not future.done() and time.monotonic() < deadline:
+            service()
+        handle = future.result()
+        entry['accepted'] = bool(handle is not None and handle.accepted)
+        entry['t_accepted'] = last_accepted = time.monotonic()
+        entry['cancel_at'] = (entry['t_accepted'] + float(spec['cancel_after'])
+                              if spec.get('cancel_after') is not None else float('inf'))
+        report.append(entry)
+        if entry['accepted']:
+            pending.append((entry, handle, handle.get_result_async()))
+    while pending and time.monotonic() < deadline:
+        service()
+    linger = time.monotonic() + float(plan.get('linger', 0.0))  # the states after the end
+    while time.monotonic() < linger:
+        rclpy.spin_once(node, timeout_sec=0.01)
+    with open(out, 'w', encoding='utf-8') as f:
+        json.dump({'goals': report, 'states': states}, f)
+    client.destroy()
     node.destroy_node()
 
 
@@ -719,6 +862,8 @@ def main() -> None:
             default_qos(float(sys.argv[2]), sys.argv[3])
         elif command == 'late':
             late_joiner(float(sys.argv[2]), sys.argv[3])
+        elif command == 'fjt':
+            follow_joint_trajectory(sys.argv[2], sys.argv[3])
         else:
             raise SystemExit(f'unknown command {command!r}')
     finally:

@@ -280,7 +280,8 @@ static void flush_out(void)
         return;
     }
     ssize_t w = write(H.master, H.out_q, H.out_len);
-    if (w < 0 && errno != EAGAIN && errno != EIO)
+    /* EINTR: a SIGINT or SIGTERM came (no SA_RESTART); the loop ends on it. */
+    if (w < 0 && errno != EAGAIN && errno != EIO && errno != EINTR)
         die("write to the pty: %s", strerror(errno));
     H.out_len = 0; /* what the pty had no room for is lost (a receiver overrun) */
 }
