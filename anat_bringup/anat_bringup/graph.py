@@ -121,16 +121,22 @@ class ProcessGroup:
         return any(node.name in (PLANT, BRIDGE, CONTROLLER) for node in self.nodes)
 
     @property
+    def runs_viz(self) -> bool:
+        """Whether the process runs only the viz nodes (state publisher, markers)."""
+        return all(node in (STATE_PUBLISHER_NODE, MARKERS_NODE) for node in self.nodes)
+
+    @property
     def runs_reference(self) -> bool:
         """Whether the process runs the reference pipeline (the IK or the trajectory)."""
         return any(node.name in (IK, TRAJECTORY) for node in self.nodes)
 
     def options(self, executor: str, loop_priority: int = 0, loop_cpus: str = '',
-                other_cpus: str = '') -> list[str]:
+                other_cpus: str = '', viz_nice: int = 0) -> list[str]:
         """The process options: the executor; the loop's SCHED_FIFO priority and CPUs.
 
         ``loop_cpus`` and ``other_cpus`` are CPU lists ('' for no pinning) for the
-        processes that run the loop and for the others.
+        processes that run the loop and for the others; ``viz_nice`` the niceness of a
+        process of viz nodes only (0: none).
         """
         options = ['--executor', executor]
         if loop_priority and self.runs_loop:
@@ -138,6 +144,8 @@ class ProcessGroup:
         cpus = loop_cpus if self.runs_loop else other_cpus
         if cpus:
             options += ['--cpus', cpus]
+        if viz_nice and self.runs_viz:
+            options += ['--nice', str(viz_nice)]
         return options
 
     def command(self) -> tuple[str, list[str]]:

@@ -49,7 +49,8 @@ def main(args: Sequence[str] | None = None) -> int:
         factories = node_factories([n for n in options.nodes.split(',') if n])
     except AnatError as exc:
         parser.error(str(exc))
-    return run_nodes(factories, args, options.executor, options.priority, options.cpus)
+    return run_nodes(factories, args, options.executor, options.priority, options.cpus,
+                     options.nice)
 
 
 if __name__ == '__main__':

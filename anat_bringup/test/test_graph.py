@@ -248,6 +248,9 @@ def test_process_groups_of_each_layout():
     assert [n.name for n in viz] == [STATE_PUBLISHER, MARKERS]
     *_, world = process_groups('composed', viz=viz)
     assert (world.name, world.nodes) == ('anat_viz', viz) and not world.runs_loop
+    assert world.options('events', 50, viz_nice=10) == ['--executor', 'events', '--nice', '10']
+    assert loop.options('events', 50, viz_nice=10) == ['--executor', 'events', '--priority',
+                                                        '50']
     assert [g.name for g in process_groups('processes', viz=viz)][-2:] == [STATE_PUBLISHER,
                                                                              MARKERS]
     assert [n.name for n in plan_graph('realtime', state_publisher=False).viz_nodes] == [

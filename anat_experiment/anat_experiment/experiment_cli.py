@@ -430,7 +430,8 @@ def run(args: argparse.Namespace) -> int:
         for group in groups if failure is None else ():
             module, group_options = group.command()
             processes.start(group.name, module, ros_args, [*group_options, *group.options(
-                args.executor, priority, cpu_list(loop_cpus), cpu_list(other_cpus))])
+                args.executor, priority, cpu_list(loop_cpus), cpu_list(other_cpus),
+                0 if lockstep else VIZ_NICE)])
         if replay is not None and failure is None:
             _start_player(processes, plan, replay)
         if failure is None:
@@ -506,6 +507,11 @@ def _bag_failed(processes: Processes, code: int | None) -> int:
     print(f'anat_experiment: the bag recorder failed (exit code {code}); the end of its '
           f'log:\n{processes.tail(BAG_PROCESS)}', file=sys.stderr)
     return 1
+
+
+#: In real time the viz nodes (state publisher, markers) run this much nicer, as the
+#: recorder does: beside the loop and the reference pipeline, they yield the CPU.
+VIZ_NICE = 10
 
 
 def _start_bag(processes: Processes, plan: GraphPlan, bag: Path, storage: str,

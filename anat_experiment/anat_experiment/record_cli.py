@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import os
 import signal
-import struct
 import sys
 import threading
 import time
@@ -36,6 +35,7 @@ from anat_experiment.bag import STORAGES, BagError, BagWriter, QosSpec, message_
 from anat_ros_util.discovery import use_discovery_profile
 from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor, spin_for
 from anat_ros_util.qos import keep_last_qos
+from anat_ros_util.stamps import cdr_time_ns
 
 #: Each subscription's queue: a whole burst of a latched history (the per-tick records
 #: keep 10000) or a few seconds of a 1 kHz stream while the writer is busy.
@@ -52,15 +52,6 @@ DRAIN_MAX = 5.0
 
 #: The topic whose messages give the receive times with --use-sim-time.
 CLOCK_TOPIC = '/clock'
-
-
-def clock_ns(data: bytes) -> int:
-    """The time [ns] in a serialized rosgraph_msgs/Clock (CDR: 4-byte header, sec, nanosec).
-
-    The header's second byte says the byte order (1: little-endian).
-    """
-    sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 def in_selection(topic: str, namespace: str, topics: Sequence[str],
@@ -163,8 +154,8 @@ class BagRecorder(Node):
 
     def _on_clock(self, data: bytes) -> None:
         try:
-            self.sim_ns = clock_ns(data)
-        except (struct.error, IndexError):
+            self.sim_ns = cdr_time_ns(data)
+        except ValueError:
             self.get_logger().error('a /clock message too short to hold a time; ignored')
 
     def _write(self, topic: str, data: bytes) -> None:

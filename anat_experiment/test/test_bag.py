@@ -24,8 +24,9 @@ from mcap_ros2.decoder import DecoderFactory
 from anat_bringup.graph import plan_graph
 from anat_description.model import default_urdf_path
 from anat_experiment.bag import BagError, BagReader, BagWriter, QosSpec, typestore
-from anat_experiment.record_cli import clock_ns, in_selection, matching_qos
+from anat_experiment.record_cli import in_selection, matching_qos
 from anat_experiment.report import FIGURES, draw_figures, load_run, path_plane
+from anat_ros_util.stamps import cdr_time_ns
 from anat_trajectory.rectangle import Rectangle
 
 from ros_helpers import (
@@ -148,15 +149,15 @@ def test_a_full_disk_is_a_bag_error_not_a_traceback(tmp_path):
 
 
 def test_the_receive_time_is_read_from_the_clock_messages_bytes():
-    """clock_ns reads rclpy's serialized /clock, either byte order, to the nanosecond."""
+    """cdr_time_ns reads rclpy's serialized /clock, either byte order, to the nanosecond."""
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
     for sec, nanosec in ((0, 0), (17, 999_999_999), (1_797_700_000, 123_456_789)):
         data = serialize_message(Clock(clock=Time(sec=sec, nanosec=nanosec)))
-        assert clock_ns(data) == sec * 1_000_000_000 + nanosec
+        assert cdr_time_ns(data) == sec * 1_000_000_000 + nanosec
     big_endian = bytes([0, 0, 0, 0]) + (5).to_bytes(4, 'big') + (7).to_bytes(4, 'big')
-    assert clock_ns(big_endian) == 5_000_000_007
+    assert cdr_time_ns(big_endian) == 5_000_000_007
 
 
 def test_the_default_selection_and_the_qos_rule():

@@ -18,7 +18,15 @@ import yaml
 from anat_bringup.graph import CONTROLLER, PLANT, node_named, plan_graph
 from anat_description.model import load_model
 
-from ros_helpers import experiment, leftover_processes, new_domain_id, node_args, probe, started
+from ros_helpers import (
+    experiment,
+    leftover_processes,
+    margin,
+    new_domain_id,
+    node_args,
+    probe,
+    started,
+)
 
 JOINTS = ['joint1', 'joint2', 'joint3', 'joint4', 'joint5']
 #: The controller's max_torque_step: 2 % of each effort limit per control period.
@@ -143,10 +151,11 @@ def test_follow_joint_trajectory_in_real_time(tmp_path, host):
     stopped = canceled['t_result'] + 1.0
     held = states_between(out, stopped, stopped + 1.0)
     assert len(held) > 100
-    print('joint 1 after the cancel [m]: moved', np.ptp(held[:, 1]))
+    margin('joint 1 held after a cancel', np.ptp(held[:, 1]), 1e-3)
     assert np.ptp(held[:, 1]) < 1e-3
     steps = max_steps(states_between(out, third['t_sent'], stopped + 1.0), 1000.0)
-    print('largest command step per period / bound:', steps / (STEP_BOUND * EFFORT_LIMIT[:5]))
+    margin('command step through goals, preemption and cancel', steps,
+           STEP_BOUND * EFFORT_LIMIT[:5])
     assert np.all(steps <= STEP_BOUND * EFFORT_LIMIT[:5] * (1 + 1e-9)), steps
 
 
@@ -197,3 +206,25 @@ def test_a_goal_is_refused_while_the_rectangle_runs(tmp_path):
     assert (goal['status'], goal['error_code']) == ('STATUS_ABORTED', -1), goal
     assert 'joint_reference stream' in goal['error_string']
     assert max(metrics['max_abs_joint_error_rad']) < 0.075
+
+
+def test_tolerance_violations_abort_with_their_codes_and_hold(tmp_path):
+    """Lockstep: PATH_TOLERANCE_VIOLATED, then GOAL_TOLERANCE_VIOLATED after goal_time.
+
+    A path tolerance no tracking meets aborts the goal during its motion; a goal
+    tolerance no rest meets aborts it goal_time_tolerance after its last point. Each
+    time the robot then holds where it is (it stays within 1 mm on joint 1).
+    """
+    q0 = q0_of('lockstep')
+    tight = [[n, 1e-9, 0.0] for n in JOINTS]
+    path = {**three_points(q0), 'path_tolerance': tight}
+    goal = {**three_points(q0), 'after_end': True, 'goal_tolerance': tight,
+            'goal_time_tolerance': 0.2}
+    out, _ = run_goals(tmp_path, 'lockstep', [path, goal], linger=1.0)
+    first, second = out['goals']
+    assert (first['status'], first['error_code']) == ('STATUS_ABORTED', -4), first
+    assert 'path tolerance violated' in first['error_string']
+    assert (second['status'], second['error_code']) == ('STATUS_ABORTED', -5), second
+    assert 'goal_time_tolerance 0.2 s' in second['error_string']
+    after = states_between(out, second['t_result'] + 0.5, second['t_result'] + 1.0)
+    assert len(after) > 10 and np.ptp(after[:, 1]) < 1e-3

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import signal
 import sys
 import threading
@@ -16,7 +17,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from anat_description.errors import AnatError
+from anat_description.errors import AnatError, ConfigError
 from anat_ros_util.discovery import use_discovery_profile
 from anat_ros_util.executors import DEFAULT_EXECUTOR, EXECUTORS, make_executor, spin
 from anat_ros_util.scheduling import apply_affinity, apply_priority, check_priority, parse_cpus
@@ -34,13 +35,16 @@ def process_options(label: str, args: Sequence[str] | None,
                         'normal scheduler)')
     parser.add_argument('--cpus', default='',
                         help="CPUs the process may run on, e.g. '1' or '0,2-3' (default all)")
+    parser.add_argument('--nice', type=int, default=0,
+                        help='run this much nicer than the caller, 0-19 (default 0): a '
+                        'process beside the loop that yields the CPU to it')
     argv = list(sys.argv if args is None else args)
     return parser.parse_args(remove_ros_args(args=argv)[1:])
 
 
 def run_nodes(factories: Sequence[tuple[str, Callable[[], Node]]],
               args: Sequence[str] | None = None, executor: str = DEFAULT_EXECUTOR,
-              priority: int = 0, cpus: str = '') -> int:
+              priority: int = 0, cpus: str = '', nice: int = 0) -> int:
     """Init, build every (name, factory) node in order, spin them on one executor, clean up.
 
     Returns 2 if a configuration is refused, with a message naming the node. The ROS
@@ -52,6 +56,10 @@ def run_nodes(factories: Sequence[tuple[str, Callable[[], Node]]],
     label = factories[0][0] if factories else 'anat'
     try:
         check_priority(priority)
+        if not 0 <= nice <= 19:
+            raise ConfigError(f'--nice {nice} must be within [0, 19]')
+        if nice:
+            os.nice(nice)
         cpu_set = parse_cpus(cpus) if cpus else ()
         # Without a priority the whole process keeps to its CPUs (every thread inherits
         # them); with one, only the spinning thread does (below), see scheduling.
@@ -106,4 +114,4 @@ def run_node(name: str, factory: Callable[[], Node], args: Sequence[str] | None 
     """The ``main()`` of a one-node executable; ``--executor`` before ``--ros-args``."""
     options = process_options(name, args)
     return run_nodes([(name, factory)], args, options.executor, options.priority,
-                     options.cpus)
+                     options.cpus, options.nice)

@@ -8,6 +8,7 @@ object.
 
 from __future__ import annotations
 
+import struct
 import time
 from typing import Any
 
@@ -17,6 +18,19 @@ NS_PER_S = 1_000_000_000
 def stamp_ns(stamp: Any) -> int:
     """A builtin_interfaces Time or Duration (any object with sec, nanosec) in [ns]."""
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def cdr_time_ns(data: bytes) -> int:
+    """The first builtin_interfaces/Time [ns] of a serialized message, read in place.
+
+    A Header's stamp, a rosgraph_msgs/Clock's time: CDR puts a 4-byte encapsulation
+    header first (its second byte says the byte order, 1: little endian), then the
+    int32 sec and the uint32 nanosec. Raises ValueError when ``data`` is too short.
+    """
+    if len(data) < 12:
+        raise ValueError(f'{len(data)} bytes hold no time')
+    sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
+    return sec * NS_PER_S + nanosec
 
 
 def set_stamp(stamp: Any, t_ns: int) -> None:

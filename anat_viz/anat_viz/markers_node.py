@@ -21,6 +21,7 @@ from geometry_msgs.msg import Point, PointStamped
 from nav_msgs.msg import Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rclpy.time import Time
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
@@ -29,6 +30,7 @@ from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import LATCHED_QOS, RECORD_QOS
 from anat_viz.markers_params import MARKERS_SPEC, MarkersConfig
+from anat_viz.state_publisher_node import header_stamp_ns
 from anat_viz.trace import ToolTrace
 
 #: Marker namespaces, one marker (id 0) each.
@@ -52,7 +54,10 @@ class MarkersNode(Node):
         self.changed = False
         self.pub = self.create_publisher(MarkerArray, 'workspace_markers', LATCHED_QOS)
         self.create_subscription(Path, 'workspace_path', self._on_path, LATCHED_QOS)
-        self.create_subscription(PointStamped, 'tool_position', self._on_tool, RECORD_QOS)
+        # Raw: a point is deserialized only when the trace takes it (by its stamp, read
+        # from its bytes), so the 1 kHz stream costs this process little.
+        self.create_subscription(PointStamped, 'tool_position', self._on_raw_tool, RECORD_QOS,
+                                 raw=True)
         self.params.on_change(self._apply)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / self.config.publish_rate, self._publish, clock=self.steady)
@@ -67,6 +72,18 @@ class MarkersNode(Node):
         self.path = msg
         self.frame_id = msg.header.frame_id or self.frame_id
         self.changed = True
+
+    def _on_raw_tool(self, data: bytes) -> None:
+        stamp_ns = header_stamp_ns(data)
+        if stamp_ns is None or not self.trace.wants(stamp_ns):
+            return
+        try:
+            msg = deserialize_message(data, PointStamped)
+        except Exception:  # noqa: BLE001 - bytes from the network: any failure
+            self.get_logger().warning('a tool_position that does not deserialize: skipped',
+                                      throttle_duration_sec=1.0)
+            return
+        self._on_tool(msg)
 
     def _on_tool(self, msg: PointStamped) -> None:
         p = msg.point

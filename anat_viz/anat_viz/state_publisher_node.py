@@ -27,6 +27,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Quaternion, TransformStamped, Vector3
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -36,6 +37,7 @@ from anat_description.kinematic_tree import KinematicTree
 from anat_ros_util.node_main import run_node
 from anat_ros_util.node_params import NodeParameters
 from anat_ros_util.qos import LATCHED_QOS, TF_QOS, TF_STATIC_QOS
+from anat_ros_util.stamps import cdr_time_ns
 from anat_viz.state_publisher_params import STATE_PUBLISHER_SPEC, StatePublisherConfig
 
 
@@ -51,6 +53,14 @@ def transform_stamped(stamp: TimeMsg, parent: str, child: str, pose: pin.SE3
     x, y, z, w = pin.Quaternion(pose.rotation).coeffs()  # Eigen's order: x, y, z, w
     msg.transform.rotation = Quaternion(x=float(x), y=float(y), z=float(z), w=float(w))
     return msg
+
+
+def header_stamp_ns(data: bytes) -> int | None:
+    """The header stamp [ns] of a serialized message that starts with a Header, or None."""
+    try:
+        return cdr_time_ns(data)
+    except ValueError:
+        return None
 
 
 class StatePublisherNode(Node):
@@ -69,8 +79,10 @@ class StatePublisherNode(Node):
         self.tf_pub = self.create_publisher(TFMessage, '/tf', TF_QOS)
         self.tf_static_pub = self.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS)
         self._publish_description()
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states,
-                                 qos_profile_sensor_data)
+        # Raw: a state is deserialized only when /tf is due for its stamp (read from its
+        # bytes), so the 1 kHz stream costs this process little.
+        self.create_subscription(JointState, 'joint_states', self._on_raw,
+                                 qos_profile_sensor_data, raw=True)
         self.params.on_change(self._apply)
         self.get_logger().info(
             f'robot {self.tree.model.name!r}: {len(self.tree.moving)} moving and '
@@ -101,8 +113,29 @@ class StatePublisherNode(Node):
             transform_stamped(stamp, prefix + joint.parent, prefix + joint.child, pose)
             for joint, pose in self.tree.fixed_transforms()]))
 
-    def _on_joint_states(self, msg: JointState) -> None:
+    def _on_raw(self, data: bytes) -> None:
         self.counts['states'] += 1
+        now_ns = self.get_clock().now().nanoseconds
+        if self.last_callback_ns > now_ns:  # moved back in time: a bag played again
+            self.last_sent_ns.clear()
+        self.last_callback_ns = now_ns
+        if not self.config.ignore_timestamp and self.last_sent_ns:
+            stamp_ns = header_stamp_ns(data)
+            # Not due for any joint it may name (each was sent at or after the oldest).
+            if stamp_ns is not None and stamp_ns < (min(min(self.last_sent_ns.values()),
+                                                        now_ns)
+                                                    + self.config.publish_interval_ns):
+                return
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception as exc:  # noqa: BLE001 - bytes from the network: any failure
+            self.counts['refused'] += 1
+            self.get_logger().warning(f'joint_states refused: {exc}',
+                                      throttle_duration_sec=1.0)
+            return
+        self._on_joint_states(msg, now_ns)
+
+    def _on_joint_states(self, msg: JointState, now_ns: int) -> None:
         if len(msg.name) != len(msg.position) or not all(map(math.isfinite, msg.position)):
             self.counts['refused'] += 1
             self.get_logger().warning(
@@ -111,10 +144,6 @@ class StatePublisherNode(Node):
                 'joint_states refused: a position is not finite',
                 throttle_duration_sec=1.0)
             return
-        now_ns = self.get_clock().now().nanoseconds
-        if self.last_callback_ns > now_ns:  # moved back in time: a bag played again
-            self.last_sent_ns.clear()
-        self.last_callback_ns = now_ns
         last = min((self.last_sent_ns.get(name, 0) for name in msg.name), default=now_ns)
         last = min(last, now_ns)
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds

@@ -25,6 +25,13 @@ class ToolTrace:
         self.period_ns = period_ns
         self._points: deque[tuple[int, tuple[float, float, float]]] = deque()
 
+    def wants(self, stamp_ns: int) -> bool:
+        """Whether a point at ``stamp_ns`` [ns] would change the trace (read it, then)."""
+        if not self._points:
+            return True
+        newest = self._points[-1][0]
+        return stamp_ns < newest or stamp_ns >= newest + max(self.period_ns, 1)
+
     def add(self, stamp_ns: int, point: Sequence[float]) -> bool:
         """Add the point at ``stamp_ns``; whether the trace changed."""
         if not all(np.isfinite(point)):

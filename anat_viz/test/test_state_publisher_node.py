@@ -192,3 +192,17 @@ def test_a_description_that_does_not_parse_is_refused_and_the_old_one_stays(rig)
     (result,) = rig.node.set_parameters([Parameter('robot_description', value='<robot>')])
     assert not result.successful and 'URDF' in result.reason, result
     assert rig.node.config.robot_description.encode() == URDF.read_bytes()
+
+
+def test_the_stamp_is_read_from_the_bytes_as_rclpy_writes_them():
+    """header_stamp_ns of a serialized JointState is its stamp; too short: None."""
+    from rclpy.serialization import serialize_message
+
+    from anat_viz.state_publisher_node import header_stamp_ns
+
+    msg = JointState(name=JOINTS, position=[0.1] * 7)
+    msg.header.stamp = Time(nanoseconds=1_234_567_890_123).to_msg()
+    assert header_stamp_ns(serialize_message(msg)) == 1_234_567_890_123
+    big = bytes([0, 0, 0, 0]) + (5).to_bytes(4, 'big') + (7).to_bytes(4, 'big')
+    assert header_stamp_ns(big) == 5_000_000_007
+    assert header_stamp_ns(b'\x00\x01\x00\x00') is None
