@@ -200,8 +200,8 @@ class ControllerNode(Node):
         if self.config.mode == 'realtime' and self.echo.foreign(self._applied()):
             self._drive_acts()
         tick = self.policy.on_state(stamp_ns, q, v, now_ns)
-        if tick is None and self.trajectory.on_state():  # a goal waited for this state
-            tick = self.policy.poll()
+        if self.trajectory.on_state() and tick is None:  # a goal waited for this state
+            tick = self.policy.poll()  # lockstep: the state waits no more
         if tick is not None:
             self._count_or_command(tick)
 
