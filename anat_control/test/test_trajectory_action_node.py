@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import os
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import pytest
 import rclpy
@@ -19,7 +18,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 import anat_control.trajectory_action_node as action_node
 from anat_control.controller_node import ControllerNode
 from anat_control.joint_trajectory import INVALID_GOAL
-from anat_ros_util.executors import make_executor, spin_for
+from anat_ros_util.executors import make_executor, spin_until
 from anat_ros_util.stamps import set_stamp
 
 
@@ -45,23 +44,15 @@ def rig() -> Iterator[tuple[ControllerNode, ActionClient, object]]:
         rclpy.try_shutdown()
 
 
-def until(executor, done: Callable[[], bool], what: str, timeout: float = 30.0) -> None:
-    """Spin until ``done()``; fail naming ``what`` after ``timeout`` [s]."""
-    deadline = time.monotonic() + timeout
-    while not done():
-        assert time.monotonic() < deadline, f'no {what} within {timeout} s'
-        spin_for(executor, 0.02)
-
-
 def send(node: ControllerNode, client: ActionClient, executor) -> object:
     """A one-point goal 2 s ahead at the model's neutral posture; its accepted handle."""
-    until(executor, lambda: client.server_is_ready(), 'the action server')
+    spin_until(executor, lambda: client.server_is_ready(), 'the action server')
     goal = FollowJointTrajectory.Goal()
     goal.trajectory.joint_names = list(node.anat.joint_names)
     goal.trajectory.points = [JointTrajectoryPoint(positions=list(node.anat.neutral()),
                                                    time_from_start=Duration(sec=2))]
     future = client.send_goal_async(goal)
-    until(executor, future.done, 'the goal response')
+    spin_until(executor, future.done, 'the goal response')
     handle = future.result()
     assert handle.accepted
     return handle
@@ -86,7 +77,7 @@ def test_a_goal_that_no_state_comes_for_is_aborted(rig, monkeypatch):
     node, client, executor = rig
     handle = send(node, client, executor)
     result = handle.get_result_async()
-    until(executor, result.done, 'the result')
+    spin_until(executor, result.done, 'the result')
     answer = result.result()
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.error_code == INVALID_GOAL

@@ -11,7 +11,8 @@ process's DDS participant.
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.context import Context
@@ -50,6 +51,20 @@ def spin_for(executor: Executor, timeout_sec: float = SLICE_S) -> None:
     wake-up to it.
     """
     executor.spin_until_future_complete(Future(), timeout_sec=timeout_sec)
+
+
+def spin_until(executor: Executor, done: Callable[[], bool], what: str,
+               timeout_sec: float = 30.0) -> None:
+    """Spin ``executor`` until ``done()``; TimeoutError naming ``what`` after ``timeout_sec``.
+
+    For tests and tools that wait on an event (a match, a message, a result), never on
+    a fixed sleep.
+    """
+    deadline = time.monotonic() + timeout_sec
+    while not done():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f'no {what} within {timeout_sec:g} s')
+        spin_for(executor, 0.02)
 
 
 def spin(executor: Executor, nodes: Sequence[Node], stop: threading.Event | None = None,

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import os
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import pytest
 import rclpy
@@ -15,7 +14,7 @@ from rclpy.parameter import Parameter
 from rclpy.time import Time
 from visualization_msgs.msg import Marker, MarkerArray
 
-from anat_ros_util.executors import make_executor, spin_for
+from anat_ros_util.executors import make_executor, spin_until
 from anat_ros_util.qos import LATCHED_QOS, RECORD_QOS
 from anat_viz.markers_node import PLANNED, TOOL, TRACE, MarkersNode
 
@@ -39,14 +38,6 @@ def rig() -> Iterator[tuple]:
         probe.destroy_node()
         node.destroy_node()
         rclpy.try_shutdown()
-
-
-def until(executor, done: Callable[[], bool], what: str, timeout: float = 30.0) -> None:
-    """Spin until ``done()``; fail naming ``what`` after ``timeout`` [s]."""
-    deadline = time.monotonic() + timeout
-    while not done():
-        assert time.monotonic() < deadline, f'no {what} within {timeout} s'
-        spin_for(executor, 0.02)
 
 
 def by_ns(msg: MarkerArray) -> dict[str, Marker]:
@@ -73,18 +64,18 @@ def test_markers_draw_the_path_the_trace_and_the_tool(rig):
     path_pub.publish(path)
     node.set_parameters([Parameter('trace_duration', value=0.05),
                          Parameter('trace_period', value=0.01)])
-    until(executor, lambda: node.path is not None, 'the path')
-    until(executor, lambda: tool_pub.get_subscription_count() > 0, 'a match')
+    spin_until(executor, lambda: node.path is not None, 'the path')
+    spin_until(executor, lambda: tool_pub.get_subscription_count() > 0, 'a match')
     for k in range(100):  # 1 kHz for 0.1 s
         msg = PointStamped()
         msg.header.stamp = Time(nanoseconds=k * MS).to_msg()
         msg.point.x, msg.point.y, msg.point.z = (float('nan'), 0.0, 0.0) if k == 99 else (
             0.001 * k, 0.0, 0.25)
         tool_pub.publish(msg)
-    until(executor, lambda: len(node.trace) == 6, 'the trace')
+    spin_until(executor, lambda: len(node.trace) == 6, 'the trace')
     got: list[MarkerArray] = []
     probe.create_subscription(MarkerArray, 'workspace_markers', got.append, LATCHED_QOS)
-    until(executor, lambda: got and len(by_ns(got[-1])[TRACE].points) == 6, 'the markers')
+    spin_until(executor, lambda: got and len(by_ns(got[-1])[TRACE].points) == 6, 'the markers')
     markers = by_ns(got[-1])
     planned, trace, tool = markers[PLANNED], markers[TRACE], markers[TOOL]
     assert planned.type == trace.type == Marker.LINE_STRIP and tool.type == Marker.SPHERE

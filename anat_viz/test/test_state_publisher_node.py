@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -18,7 +17,7 @@ from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
 from anat_description.model import default_urdf_path
-from anat_ros_util.executors import make_executor, spin_for
+from anat_ros_util.executors import make_executor, spin_for, spin_until
 from anat_ros_util.qos import LATCHED_QOS, STATE_QOS, TF_QOS, TF_STATIC_QOS
 from anat_viz.state_publisher_node import StatePublisherNode
 
@@ -51,12 +50,9 @@ class Rig:
         self.executor.add_node(node)
         self.executor.add_node(self.probe)
 
-    def until(self, done: Callable[[], bool], what: str, timeout: float = 30.0) -> None:
-        """Spin until ``done()``; fail naming ``what`` after ``timeout`` [s]."""
-        deadline = time.monotonic() + timeout
-        while not done():
-            assert time.monotonic() < deadline, f'no {what} within {timeout} s'
-            spin_for(self.executor, 0.02)
+    def until(self, done: Callable[[], bool], what: str) -> None:
+        """Spin until ``done()``; TimeoutError naming ``what`` after 30 s."""
+        spin_until(self.executor, done, what)
 
     def late_joiner(self, msg_type: type, topic: str, qos: object) -> list:
         """A subscription made now; returns the list it fills."""
