@@ -82,3 +82,25 @@ def test_a_goal_that_no_state_comes_for_is_aborted(rig, monkeypatch):
     assert answer.status == GoalStatus.STATUS_ABORTED
     assert answer.result.error_code == INVALID_GOAL
     assert 'no joint_states within 0.1 s' in answer.result.error_string
+
+
+def test_an_empty_trajectory_stops_and_succeeds(rig):
+    """A goal without points: the robot holds where it is, and the goal succeeds."""
+    node, client, executor = rig
+    msg = JointState(name=list(node.anat.joint_names), position=list(node.anat.neutral()),
+                     velocity=[0.0] * node.anat.nq, effort=[0.0] * node.anat.nq)
+    set_stamp(msg.header.stamp, node.get_clock().now().nanoseconds)
+    node._on_joint_states(msg)
+    spin_until(executor, lambda: client.server_is_ready(), 'the action server')
+    goal = FollowJointTrajectory.Goal()
+    goal.trajectory.joint_names = list(node.anat.joint_names)
+    future = client.send_goal_async(goal)
+    spin_until(executor, future.done, 'the goal response')
+    result = future.result().get_result_async()
+    spin_until(executor, result.done, 'the result')
+    answer = result.result()
+    assert answer.status == GoalStatus.STATUS_SUCCEEDED and answer.result.error_code == 0
+    assert 'empty trajectory' in answer.result.error_string
+    hold = node.policy.source.at(node.get_clock().now().nanoseconds)
+    assert list(hold.q) == list(node.anat.neutral()) and not hold.v.any()
+    assert not node.trajectory.goal_running
