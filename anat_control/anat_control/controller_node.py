@@ -510,6 +510,7 @@ class ControllerNode(Node):
                                           else f'{self.heard_after[topic]:.3f}')
                for topic in ('joint_states', 'joint_reference')},
             **{k: str(v) for k, v in self.counts.items()},
+            **{k: str(v) for k, v in self.trajectory.counts.items()},
         })
 
 

@@ -44,6 +44,10 @@ GOAL_TOLERANCE_VIOLATED = -5
 CHECK_PERIOD = 0.01
 #: The longest goal the check samples [s] (its cost runs in the controller's process).
 MAX_DURATION = 600.0
+#: The powers of a quintic and the factors of its first and second derivatives.
+_POWERS = np.arange(6)
+_D1 = np.arange(1.0, 6.0)
+_D2 = np.array([2.0, 6.0, 12.0, 20.0])
 
 
 class GoalRefused(AnatError):
@@ -166,10 +170,10 @@ class JointSpline:
             return ReferencePoint(int(t_ns), end.q, end.v, end.a)
         segment = self.segments[bisect.bisect_right(self._t1, t)]
         c, s = segment.coeffs, t - segment.t0
-        powers = s ** np.arange(6)
+        powers = s ** _POWERS
         q = powers @ c
-        v = (np.arange(1, 6) * powers[:5]) @ c[1:]
-        a = (np.array([2.0, 6.0, 12.0, 20.0]) * powers[:4]) @ c[2:]
+        v = (_D1 * powers[:5]) @ c[1:]
+        a = (_D2 * powers[:4]) @ c[2:]
         return ReferencePoint(int(t_ns), q, v, a)
 
 

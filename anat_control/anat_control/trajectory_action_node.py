@@ -221,7 +221,8 @@ class TrajectoryInterface:
                 entry.monitor = GoalMonitor(followed, self.names)
                 self.node.get_logger().info(
                     f'FollowJointTrajectory goal of {len(goal.times)} points over '
-                    f'{followed.spline.duration:.3f} s accepted')
+                    f'{followed.spline.duration:.3f} s accepted; peak use '
+                    + ', '.join(f'{k} {v:.0%}' for k, v in followed.peak.items()))
 
     def on_state(self) -> bool:
         """The first joint_states came: plan the goal that waited for it, if any."""

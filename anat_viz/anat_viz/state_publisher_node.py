@@ -73,6 +73,7 @@ class StatePublisherNode(Node):
         self.config = self.params.require(self._checked)
         self.tree = KinematicTree.from_urdf(self.config.robot_description)
         self.last_sent_ns: dict[str, int] = {}  # [ns] per joint, the stamp of its last /tf
+        self.oldest_sent_ns: int | None = None  # [ns] the oldest of them (None: none sent)
         self.last_callback_ns = 0  # [ns] the node's clock at the last joint_states
         self.counts = {'states': 0, 'tf_sent': 0, 'refused': 0}
         self.description_pub = self.create_publisher(String, 'robot_description', LATCHED_QOS)
@@ -102,6 +103,7 @@ class StatePublisherNode(Node):
         if description_changed:
             self.tree = KinematicTree.from_urdf(config.robot_description)
             self.last_sent_ns.clear()
+            self.oldest_sent_ns = None
             self._publish_description()
 
     def _publish_description(self) -> None:
@@ -118,12 +120,12 @@ class StatePublisherNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         if self.last_callback_ns > now_ns:  # moved back in time: a bag played again
             self.last_sent_ns.clear()
+            self.oldest_sent_ns = None
         self.last_callback_ns = now_ns
-        if not self.config.ignore_timestamp and self.last_sent_ns:
+        if not self.config.ignore_timestamp and self.oldest_sent_ns is not None:
             stamp_ns = header_stamp_ns(data)
             # Not due for any joint it may name (each was sent at or after the oldest).
-            if stamp_ns is not None and stamp_ns < (min(min(self.last_sent_ns.values()),
-                                                        now_ns)
+            if stamp_ns is not None and stamp_ns < (min(self.oldest_sent_ns, now_ns)
                                                     + self.config.publish_interval_ns):
                 return
         try:
@@ -159,6 +161,7 @@ class StatePublisherNode(Node):
         self.counts['tf_sent'] += 1
         for name in msg.name:
             self.last_sent_ns[name] = stamp_ns
+        self.oldest_sent_ns = min(self.last_sent_ns.values())
 
 
 def main(args: list[str] | None = None) -> int:
