@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from anat_bringup.param_docs import DOCUMENTED, config_files, readme_text
+from anat_bringup.param_docs import DOCUMENTED, PARAMETERS_DOC, config_files, parameters_doc
 from anat_control.controller_params import CONTROLLER_SPEC
 from anat_control.ik_params import IK_SPEC
 from anat_description.errors import ConfigError
@@ -49,13 +49,14 @@ def test_shipped_config_is_the_spec(path):
     assert path.read_text(encoding='utf-8') == config_files(ROOT)[path]
 
 
-def test_readme_parameter_tables_are_the_specs():
-    """The README's parameter tables are exactly what the specs produce (make params)."""
-    readme = (ROOT / 'README.md').read_text(encoding='utf-8')
-    assert readme == readme_text(readme)
+def test_the_parameter_tables_are_the_specs():
+    """docs/parameters.md is exactly what the specs produce (make params); README links it."""
+    tables = (ROOT / PARAMETERS_DOC).read_text(encoding='utf-8')
+    assert tables == parameters_doc()
     for node in DOCUMENTED:
         for spec in node.spec.params:
-            assert f'| `{spec.name}` |' in readme
+            assert f'| `{spec.name}` |' in tables
+    assert '(docs/parameters.md)' in (ROOT / 'README.md').read_text(encoding='utf-8')
 
 
 @pytest.mark.parametrize('node', DOCUMENTED, ids=lambda n: n.name)

@@ -4,7 +4,7 @@ A :class:`NodeSpec` lists a node's parameters (:class:`ParamSpec`: name, default
 description, range, read-only) and the function that turns their values into the node's
 validated config dataclass. Everything else is produced from it: the descriptors the node
 declares (:mod:`anat_ros_util.node_params`), the range checks, the shipped ``config/``
-YAML (:meth:`NodeSpec.yaml`) and the README's parameter table
+YAML (:meth:`NodeSpec.yaml`) and the parameter table of docs/parameters.md
 (:meth:`NodeSpec.markdown`). A test fails when the shipped files drift from the spec,
 as ros2_controllers' generate_parameter_library does for its YAML.
 """
@@ -69,11 +69,11 @@ class ParamSpec:
         return value
 
     def comment(self) -> str:
-        """The one-line description used in the YAML and the README."""
+        """The one-line description used in the YAML and the parameter table."""
         return self.description + (' (read-only)' if self.read_only else '')
 
     def range_text(self) -> str:
-        """The range as the README shows it, or '' when there is none."""
+        """The range as the parameter table shows it, or '' when there is none."""
         if self.low is None or self.high is None:
             return ''
         return f'[{_number(self.low)}, {_number(self.high)}]'
@@ -142,12 +142,12 @@ class NodeSpec(Generic[C]):
         return '\n'.join(lines) + '\n'
 
     def markdown(self, skip: Collection[str] = ()) -> str:
-        """The README table of the node's parameters, those named in ``skip`` left out."""
+        """The node's parameter table (docs/parameters.md), those named in ``skip`` left out."""
         return markdown_table([p for p in self.params if p.name not in skip])
 
 
 def markdown_table(params: Collection[ParamSpec]) -> str:
-    """A README table of ``params``: name, default, range, meaning."""
+    """A markdown table of ``params``: name, default, range, meaning."""
     rows = ['| parameter | default | range | meaning |', '| --- | --- | --- | --- |']
     for spec in params:
         rows.append(f'| `{spec.name}` | `{yaml_value(spec.default)}` | '

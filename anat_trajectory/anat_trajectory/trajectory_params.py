@@ -1,7 +1,7 @@
 """Parameters of the rectangle trajectory node (``anat_rectangle_trajectory``), declared once.
 
 Pure: the spec gives the node its descriptors and validation, the shipped YAML and the
-README table; the experiment plans a run and the offline loop builds its rectangle with
+parameter table; the experiment plans a run and the offline loop builds its rectangle with
 the same :func:`trajectory_config`.
 """
 

@@ -1,4 +1,4 @@
-"""Parameters of ``anat_markers``, declared once (pure: spec, YAML, README table)."""
+"""Parameters of ``anat_markers``, declared once (pure: spec, YAML, parameter table)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Parameters of ``anat_state_publisher``, as ``robot_state_publisher`` (Jazzy) names them.
 
 Pure: the spec gives the node its descriptors and validation, the shipped YAML and the
-README table. The names, defaults and meanings are robot_state_publisher's, so that a
+parameter table. The names, defaults and meanings are robot_state_publisher's, so that a
 launch file can start either with the same parameters; ``robot_description`` '' means
 the URDF shipped in anat_description (robot_state_publisher requires one).
 """
